@@ -1,0 +1,121 @@
+"""Neighbour pairs within a cutoff distance, over many independent arenas at once.
+
+Every local quantity of the swarm (IR beams, histograms, rewards, shortest paths) only involves
+robots closer than some cutoff. `find_pairs` lists those pairs once per step so that everything
+downstream works on flat arrays of pairs instead of all-pairs tensors. Small swarms use a dense
+all-pairs test per arena (fastest for tens of robots); large swarms use a k-d tree, so the cost
+grows with the number of close pairs rather than with the square of the swarm size.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+DENSE_MAX_AGENTS = 48  # above this, the k-d tree beats the dense test
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """Ordered pairs (a, b) of distinct robots of the same arena with distance <= cutoff.
+
+    Robots are addressed by flat index ``e * n_agents + i``. Both orders (a, b) and (b, a) are
+    present. Pairs are sorted by ``first``, then ``second``, so all pairs of one robot are
+    contiguous.
+
+    Attributes:
+        first: int64 ``[P]``, the observing robot a.
+        second: int64 ``[P]``, the neighbour b.
+        offset: float64 ``[P, 2]``, position of b minus position of a, metres.
+        distance: float64 ``[P]``, centre distance, metres.
+        n_envs, n_agents: the batch shape the indices refer to.
+    """
+
+    first: np.ndarray
+    second: np.ndarray
+    offset: np.ndarray
+    distance: np.ndarray
+    n_envs: int
+    n_agents: int
+
+    @property
+    def n_robots(self) -> int:
+        return self.n_envs * self.n_agents
+
+    @property
+    def env(self) -> np.ndarray:
+        """Arena of each pair, int64 ``[P]``."""
+        return self.first // self.n_agents
+
+    def within(self, radius: float) -> "Pairs":
+        """The subset of pairs with distance <= radius (order kept)."""
+        keep = self.distance <= radius
+        return Pairs(
+            self.first[keep],
+            self.second[keep],
+            self.offset[keep],
+            self.distance[keep],
+            self.n_envs,
+            self.n_agents,
+        )
+
+
+def find_pairs(positions: np.ndarray, cutoff: float) -> Pairs:
+    """All ordered pairs of distinct robots of the same arena within ``cutoff`` metres.
+
+    Args:
+        positions: ``[n_envs, n_agents, 2]`` in metres.
+        cutoff: largest centre distance in metres (inclusive).
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    if positions.ndim != 3 or positions.shape[-1] != 2:
+        raise ValueError(f"positions must have shape [n_envs, n_agents, 2], got {positions.shape}")
+    n_envs, n_agents, _ = positions.shape
+    if n_agents <= DENSE_MAX_AGENTS:
+        first, second = _dense_pairs(positions, cutoff)
+    else:
+        first, second = _tree_pairs(positions, cutoff)
+    flat = positions.reshape(-1, 2)
+    offset = flat[second] - flat[first]
+    distance = np.sqrt(np.einsum("pk,pk->p", offset, offset))
+    return Pairs(first, second, offset, distance, n_envs, n_agents)
+
+
+def _dense_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+    n_envs, n_agents, _ = positions.shape
+    delta = positions[:, None, :, :] - positions[:, :, None, :]
+    dist2 = np.einsum("eijk,eijk->eij", delta, delta)
+    close = dist2 <= cutoff * cutoff
+    close[:, np.arange(n_agents), np.arange(n_agents)] = False
+    env, i, j = np.nonzero(close)  # row-major: sorted by (env, i, j)
+    return env * n_agents + i, env * n_agents + j
+
+
+def _tree_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+    n_envs, n_agents, _ = positions.shape
+    # Lay the arenas side by side, further apart than the cutoff, so one tree serves all.
+    extent = float(np.ptp(positions[..., 0])) + 2.0 * cutoff + 1.0
+    shifted = positions.copy()
+    shifted[..., 0] += extent * np.arange(n_envs)[:, None]
+    tree = cKDTree(shifted.reshape(-1, 2))
+    half = tree.query_pairs(cutoff, output_type="ndarray").astype(np.int64)
+    first = np.concatenate([half[:, 0], half[:, 1]])
+    second = np.concatenate([half[:, 1], half[:, 0]])
+    order = np.lexsort((second, first))
+    return first[order], second[order]
+
+
+def segment_min(values: np.ndarray, keys: np.ndarray, n_keys: int, fill: float) -> np.ndarray:
+    """Minimum of ``values`` per key, for keys sorted ascending.
+
+    Args:
+        values: ``[P, ...]``; keys: int ``[P]`` sorted ascending, in ``[0, n_keys)``.
+    Returns:
+        ``[n_keys, ...]`` with ``fill`` where a key has no value.
+    """
+    out = np.full((n_keys, *values.shape[1:]), fill, dtype=values.dtype)
+    if len(keys) == 0:
+        return out
+    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+    out[keys[starts]] = np.minimum.reduceat(values, starts, axis=0)
+    return out

@@ -1,0 +1,199 @@
+"""Many walled arenas of two-wheeled robots, stepped together in one pymunk space.
+
+All arenas live side by side in a single `pymunk.Space`, far enough apart that they never
+interact; the whole batch is read and written with `pymunk.batch`, so a control step costs a few
+calls into Chipmunk however many arenas there are. The wheel model (thrust, damping, lateral
+friction) is evaluated in numpy at every physics sub-step and handed to pymunk as forces, which
+pymunk integrates together with the contacts between robots and with the walls.
+"""
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+
+from swarmcomm.sim.robot import COLIAS, RobotSpec
+
+WALL_RADIUS = 0.01  # m; thick walls, the inner face lies exactly on the arena boundary
+ARENA_SPACING = 0.5  # m of empty space between neighbouring arenas in the shared space
+COLLISION_SLOP = 0.0005  # m; pymunk's default (0.1) is in world units and far too large here
+OVERLAP_CORRECTION = 0.5  # fraction of an overlap pymunk removes per sub-step
+
+_READ_STATE = pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+_WRITE_WRENCH = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
+_POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE
+_FULL = _POSE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+
+
+class SwarmWorld:
+    """``n_envs`` independent square arenas, each with ``n_agents`` robots.
+
+    Coordinates are arena-local: each arena is the square ``[0, arena_size]^2`` in metres.
+
+    Args:
+        n_envs: number of arenas stepped together.
+        n_agents: robots per arena.
+        arena_size: side of each square arena in metres.
+        spec: robot constants.
+        control_dt: seconds per `step` (one policy action).
+        substeps: physics sub-steps per control step. With the default 5 (20 ms), a robot at
+            top speed moves 7 mm per sub-step, a sixth of its diameter, so robots can never pass
+            through each other or the walls.
+        solver_iterations: pymunk contact solver iterations per sub-step.
+    """
+
+    def __init__(
+        self,
+        n_envs: int,
+        n_agents: int,
+        arena_size: float = 1.0,
+        spec: RobotSpec = COLIAS,
+        control_dt: float = 0.1,
+        substeps: int = 5,
+        solver_iterations: int = 10,
+    ) -> None:
+        if n_envs < 1 or n_agents < 1:
+            raise ValueError(f"n_envs and n_agents must be >= 1, got {n_envs} and {n_agents}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        self.n_envs, self.n_agents = n_envs, n_agents
+        self.arena_size, self.spec = float(arena_size), spec
+        self.control_dt, self.substeps = control_dt, substeps
+        self.sub_dt = control_dt / substeps
+        self.space = self._make_space(solver_iterations)
+        self.origins = self._arena_origins()
+        self._bodies = self._add_arenas()
+        self._n_rows = self._check_batch_order()
+        self._read = pb.Buffer()
+        self._wrench = np.zeros((self._n_rows, 3))  # force x, force y, torque
+        self._wrench_buffer = pb.Buffer()
+        self._wrench_buffer.set_float_buf(self._wrench)
+        self.positions = np.zeros((n_envs, n_agents, 2))
+        self.angles = np.zeros((n_envs, n_agents))
+        self._read_pose()
+
+    @property
+    def n_robots(self) -> int:
+        return self.n_envs * self.n_agents
+
+    def _make_space(self, solver_iterations: int) -> pymunk.Space:
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0  # damping is part of the wheel model below
+        space.iterations = solver_iterations
+        space.collision_slop = COLLISION_SLOP
+        # pymunk's collision_bias is the overlap fraction left after one second.
+        space.collision_bias = (1.0 - OVERLAP_CORRECTION) ** (1.0 / self.sub_dt)
+        return space
+
+    def _arena_origins(self) -> np.ndarray:
+        """Lower-left corner of each arena in the shared space, ``[n_envs, 1, 2]``."""
+        side = int(np.ceil(np.sqrt(self.n_envs)))
+        index = np.arange(self.n_envs)
+        pitch = self.arena_size + ARENA_SPACING
+        grid = np.stack([index % side, index // side], axis=-1) * pitch
+        return grid[:, None, :].astype(np.float64)
+
+    def _add_arenas(self) -> list[pymunk.Body]:
+        spec, size, w = self.spec, self.arena_size, WALL_RADIUS
+        corners = [(-w, -w), (size + w, -w), (size + w, size + w), (-w, size + w)]
+        bodies = []
+        for origin in self.origins[:, 0]:
+            ox, oy = origin
+            for (x0, y0), (x1, y1) in zip(corners, corners[1:] + corners[:1], strict=True):
+                wall = pymunk.Segment(
+                    self.space.static_body, (ox + x0, oy + y0), (ox + x1, oy + y1), w
+                )
+                wall.friction = spec.contact_friction
+                self.space.add(wall)
+            for _ in range(self.n_agents):
+                body = pymunk.Body(spec.mass, spec.moment)
+                body.position = (ox + size / 2, oy + size / 2)
+                shape = pymunk.Circle(body, spec.radius)
+                shape.friction = spec.contact_friction
+                shape.elasticity = 0.0
+                self.space.add(body, shape)
+                bodies.append(body)
+        return bodies
+
+    def _check_batch_order(self) -> int:
+        """pymunk.batch visits the robots in insertion order, then the static body."""
+        buffer = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buffer)
+        ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
+        expected = np.array([body.id for body in self._bodies], dtype=np.uintp)
+        if len(ids) < len(expected) or not np.array_equal(ids[: len(expected)], expected):
+            raise RuntimeError("pymunk.batch body order changed; check the pinned pymunk version")
+        return len(ids)
+
+    def _get(self, fields: pb.BodyFields, width: int) -> np.ndarray:
+        self._read.clear()
+        pb.get_space_bodies(self.space, fields, self._read)
+        return np.frombuffer(self._read.float_buf(), dtype=np.float64).reshape(self._n_rows, width)
+
+    def _read_pose(self) -> None:
+        rows = self._get(_POSE, 3)[: self.n_robots]
+        local = rows[:, :2].reshape(self.n_envs, self.n_agents, 2) - self.origins
+        self.positions = local
+        self.angles = _wrap(rows[:, 2]).reshape(self.n_envs, self.n_agents)
+
+    def set_state(
+        self, positions: np.ndarray, angles: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Place the robots of some arenas (all when ``env_ids`` is None), at rest.
+
+        Args:
+            positions: ``[len(env_ids), n_agents, 2]`` arena-local metres.
+            angles: ``[len(env_ids), n_agents]`` radians.
+        """
+        env_ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids)
+        rows = self._get(_FULL, 6).copy()  # x, y, angle, vx, vy, omega
+        robots = rows[: self.n_robots].reshape(self.n_envs, self.n_agents, 6)
+        robots[env_ids, :, 0:2] = np.asarray(positions) + self.origins[env_ids]
+        robots[env_ids, :, 2] = angles
+        robots[env_ids, :, 3:6] = 0.0
+        buffer = pb.Buffer()
+        buffer.set_float_buf(rows)
+        pb.set_space_bodies(self.space, _FULL, buffer)
+        self._read_pose()
+
+    def step(self, wheels: np.ndarray) -> None:
+        """Advance one control step with wheel commands held constant.
+
+        At every sub-step the wheel model turns the commands and the current velocities into a
+        force and a torque on each body: wheel thrust minus linear and rotational damping, and a
+        sideways friction force, capped at ``lateral_friction * m * g``, that cancels sideways
+        sliding. pymunk then integrates them together with the contact impulses.
+
+        Args:
+            wheels: ``[n_envs, n_agents, 2]`` (left, right) in [-1, 1], the fraction of the
+                maximum wheel force; values outside are clipped.
+        """
+        spec, dt, n = self.spec, self.sub_dt, self.n_robots
+        wheels = np.clip(np.asarray(wheels, dtype=np.float64), -1.0, 1.0).reshape(-1, 2)
+        thrust = (wheels[:, 0] + wheels[:, 1]) * spec.max_wheel_force
+        turn = (wheels[:, 1] - wheels[:, 0]) * spec.max_wheel_force * 0.5 * spec.wheel_base
+        max_side_force = spec.lateral_friction * spec.mass * spec.gravity
+        side_gain = spec.mass / dt  # force that cancels a sideways velocity in one sub-step
+        wrench = self._wrench
+        for _ in range(self.substeps):
+            state = self._get(_READ_STATE, 4)[:n]
+            cos, sin = np.cos(state[:, 0]), np.sin(state[:, 0])
+            vx, vy, omega = state[:, 1], state[:, 2], state[:, 3]
+            forward = thrust - spec.linear_damping * (vx * cos + vy * sin)
+            side = np.clip(-side_gain * (vy * cos - vx * sin), -max_side_force, max_side_force)
+            wrench[:n, 0] = forward * cos - side * sin
+            wrench[:n, 1] = forward * sin + side * cos
+            wrench[:n, 2] = turn - spec.angular_damping * omega
+            pb.set_space_bodies(self.space, _WRITE_WRENCH, self._wrench_buffer)
+            self.space.step(dt)
+        self._read_pose()
+
+    def velocities(self) -> np.ndarray:
+        """Linear velocities ``[n_envs, n_agents, 2]`` in m/s."""
+        rows = self._get(pb.BodyFields.VELOCITY, 2)[: self.n_robots]
+        return rows.reshape(self.n_envs, self.n_agents, 2).copy()
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi

@@ -1,0 +1,87 @@
+"""Task 2, establishing a communication link (paper, Section 4.2).
+
+Two points more than 0.75 m apart must be joined by a chain of robots whose hops (point-robot and
+robot-robot) are at most the communication radius. Reward ``d_opt / d_sp`` when linked (straight
+distance over the length of the shortest chain), else 0.
+"""
+
+import numpy as np
+
+from swarmcomm.protocols.registry import shortest_paths
+from swarmcomm.protocols.shortest_paths import shortest_path_lengths
+from swarmcomm.sim.scene import Scene
+
+MIN_SEPARATION = 0.75  # m, the points are farther apart than this
+MAX_TRIES = 10_000
+
+
+def place_link_points(
+    rng: np.random.Generator, n_envs: int, arena_size: float, min_separation: float = MIN_SEPARATION
+) -> np.ndarray:
+    """Two points uniform in the arena, more than ``min_separation`` apart: ``[n_envs, 2, 2]``."""
+    if min_separation >= arena_size * np.sqrt(2):
+        raise ValueError(f"min_separation={min_separation} m does not fit a {arena_size} m arena")
+    points = np.zeros((n_envs, 2, 2))
+    todo = np.arange(n_envs)
+    for _ in range(MAX_TRIES):
+        candidate = rng.uniform(0.0, arena_size, size=(len(todo), 2, 2))
+        ok = np.linalg.norm(candidate[:, 0] - candidate[:, 1], axis=-1) > min_separation
+        points[todo[ok]] = candidate[ok]
+        todo = todo[~ok]
+        if len(todo) == 0:
+            return points
+    raise RuntimeError("could not place link points")
+
+
+def link_length(lengths: np.ndarray, point_distances: np.ndarray, radius: float) -> np.ndarray:
+    """Length of the shortest robot chain from point 0 to point 1.
+
+    Args:
+        lengths: shortest paths ``[..., N, 2]`` of each robot to each point.
+        point_distances: ``[..., N, 2]`` robot-to-point distances.
+    Returns:
+        ``[...]`` metres, ``inf`` when the points are not linked.
+    """
+    last_hop = np.where(point_distances[..., 1] <= radius, point_distances[..., 1], np.inf)
+    return (lengths[..., 0] + last_hop).min(axis=-1)
+
+
+def link_reward(positions: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+    """``d_opt / d_sp`` when a chain of robots links the two points, else 0.
+
+    Args:
+        positions: ``[..., N, 2]`` metres; points: ``[..., 2, 2]`` metres; radius: longest hop (m).
+    Returns:
+        ``[...]`` float64 in [0, 1].
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    lengths = shortest_path_lengths(positions, points, radius)
+    distances = np.linalg.norm(points[..., None, :, :] - positions[..., :, None, :], axis=-1)
+    d_opt = np.linalg.norm(points[..., 0, :] - points[..., 1, :], axis=-1)
+    return _quality(d_opt, link_length(lengths, distances, radius))
+
+
+def _quality(d_opt: np.ndarray, d_sp: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(d_sp), d_opt / np.where(np.isfinite(d_sp), d_sp, 1.0), 0.0)
+
+
+class LinkTask:
+    """Reward and metrics of the link task; two points of interest per arena."""
+
+    name = "link"
+    description = "link two points > 0.75 m apart with a robot chain: reward d_opt / d_sp"
+    n_points = 2
+    min_cutoff = 0.0  # m; the reward uses the communication radius
+    metric_names = ("linked", "link_quality")
+
+    def place_points(self, rng: np.random.Generator, n_envs: int, arena_size: float) -> np.ndarray:
+        return place_link_points(rng, n_envs, arena_size)
+
+    def reward(self, scene: Scene, radius: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reward ``[n_envs]`` and per-step metrics ``{name: [n_envs]}``."""
+        lengths = shortest_paths(scene, radius).reshape(scene.n_envs, scene.n_agents, -1)
+        d_sp = link_length(lengths, scene.point_distances(), radius)
+        d_opt = np.linalg.norm(scene.points[:, 0] - scene.points[:, 1], axis=-1)
+        quality = _quality(d_opt, d_sp)
+        return quality, {"linked": np.isfinite(d_sp).astype(np.float64), "link_quality": quality}
