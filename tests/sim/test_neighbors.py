@@ -28,8 +28,8 @@ def test_tree_and_dense_agree(rng):
     positions, _ = random_swarm(rng, n_envs=3, n_agents=40, size=1.0)
     dense = _dense_pairs(positions, 0.15)
     tree = _tree_pairs(positions, 0.15)
-    np.testing.assert_array_equal(dense[0], tree[0])
-    np.testing.assert_array_equal(dense[1], tree[1])
+    np.testing.assert_array_equal(dense.first, tree[0])
+    np.testing.assert_array_equal(dense.second, tree[1])
 
 
 def test_large_swarm_uses_tree_and_stays_within_arenas(rng):

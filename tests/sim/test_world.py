@@ -89,7 +89,7 @@ def test_arenas_are_independent():
     positions, angles = random_placement(rng, 1, 10, 1.0, COLIAS.radius)
     alone = SwarmWorld(1, 10)
     alone.set_state(positions, angles)
-    batch = SwarmWorld(5, 10)
+    batch = SwarmWorld(5, 10, arenas_per_space=2)  # three spaces
     batch.set_state(*random_placement(rng, 5, 10, 1.0, COLIAS.radius))
     batch.set_state(positions, angles, env_ids=np.array([2]))
     wheels = rng.uniform(-1, 1, size=(30, 10, 2))

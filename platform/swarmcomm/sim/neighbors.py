@@ -72,23 +72,28 @@ def find_pairs(positions: np.ndarray, cutoff: float) -> Pairs:
         raise ValueError(f"positions must have shape [n_envs, n_agents, 2], got {positions.shape}")
     n_envs, n_agents, _ = positions.shape
     if n_agents <= DENSE_MAX_AGENTS:
-        first, second = _dense_pairs(positions, cutoff)
-    else:
-        first, second = _tree_pairs(positions, cutoff)
+        return _dense_pairs(positions, cutoff)
+    first, second = _tree_pairs(positions, cutoff)
     flat = positions.reshape(-1, 2)
     offset = flat[second] - flat[first]
     distance = np.sqrt(np.einsum("pk,pk->p", offset, offset))
     return Pairs(first, second, offset, distance, n_envs, n_agents)
 
 
-def _dense_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+def _dense_pairs(positions: np.ndarray, cutoff: float) -> Pairs:
+    """All-pairs test per arena, ``[n_envs, n_agents, n_agents]`` at once."""
     n_envs, n_agents, _ = positions.shape
-    delta = positions[:, None, :, :] - positions[:, :, None, :]
-    dist2 = np.einsum("eijk,eijk->eij", delta, delta)
+    dx = positions[:, None, :, 0] - positions[:, :, None, 0]  # [e, i, j] = x_j - x_i
+    dy = positions[:, None, :, 1] - positions[:, :, None, 1]
+    dist2 = dx * dx + dy * dy
     close = dist2 <= cutoff * cutoff
     close[:, np.arange(n_agents), np.arange(n_agents)] = False
-    env, i, j = np.nonzero(close)  # row-major: sorted by (env, i, j)
-    return env * n_agents + i, env * n_agents + j
+    flat_close = np.flatnonzero(close)  # row-major: sorted by (env, i, j)
+    env_i, j = np.divmod(flat_close, n_agents)
+    offset = np.stack([dx.reshape(-1)[flat_close], dy.reshape(-1)[flat_close]], axis=1)
+    distance = np.sqrt(dist2.reshape(-1)[flat_close])
+    env = env_i // n_agents
+    return Pairs(env_i, env * n_agents + j, offset, distance, n_envs, n_agents)
 
 
 def _tree_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from swarmcomm.sim.neighbors import Pairs, find_pairs, segment_min
+from swarmcomm.sim.neighbors import Pairs, find_pairs
 from swarmcomm.sim.robot import COLIAS, RobotSpec
 
 
@@ -30,15 +30,19 @@ def ir_readings(
     n_envs, n_agents, _ = positions.shape
     if pairs is None:
         pairs = find_pairs(positions, spec.sensing_reach)
-    beam_dir = angles[..., None] + spec.beam_angles  # [E, N, B] world angle
-    cos, sin = np.cos(beam_dir), np.sin(beam_dir)
+    # Beam directions in world coordinates by angle addition: [E, N, B].
+    heading_cos, heading_sin = np.cos(angles)[..., None], np.sin(angles)[..., None]
+    beam_cos, beam_sin = np.cos(spec.beam_angles), np.sin(spec.beam_angles)
+    cos = heading_cos * beam_cos - heading_sin * beam_sin
+    sin = heading_sin * beam_cos + heading_cos * beam_sin
     hit = _wall_hit_distance(positions, cos, sin, arena_size)
     robot_hit = _robot_hit_distance(
-        pairs, cos.reshape(-1, spec.n_beams), sin.reshape(-1, spec.n_beams), spec.radius
+        pairs, heading_cos.reshape(-1), heading_sin.reshape(-1), spec.beam_angles, spec.radius
     )
     hit = np.minimum(hit, robot_hit.reshape(n_envs, n_agents, -1))
     free = hit - spec.radius  # from the surface
-    return np.clip(free / spec.beam_ranges, 0.0, 1.0)
+    reading = np.divide(free, spec.beam_ranges, out=free)
+    return np.clip(reading, 0.0, 1.0, out=reading)
 
 
 def _wall_hit_distance(
@@ -47,26 +51,37 @@ def _wall_hit_distance(
     """Distance from the centre along each beam to the arena boundary, ``[E, N, B]``."""
     x = positions[..., 0:1]
     y = positions[..., 1:2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(cos > 0, (arena_size - x) / cos, np.where(cos < 0, -x / cos, np.inf))
-        ty = np.where(sin > 0, (arena_size - y) / sin, np.where(sin < 0, -y / sin, np.inf))
+    with np.errstate(divide="ignore"):
+        inv_cos, inv_sin = 1.0 / cos, 1.0 / sin  # +-inf for beams parallel to a wall
+    # Of the two walls across each axis, the one ahead gives the positive distance.
+    tx = np.maximum((arena_size - x) * inv_cos, -x * inv_cos)
+    ty = np.maximum((arena_size - y) * inv_sin, -y * inv_sin)
     return np.minimum(tx, ty)
 
 
 def _robot_hit_distance(
-    pairs: Pairs, cos: np.ndarray, sin: np.ndarray, radius: float
+    pairs: Pairs,
+    heading_cos: np.ndarray,
+    heading_sin: np.ndarray,
+    beam_angles: np.ndarray,
+    radius: float,
 ) -> np.ndarray:
     """Distance from each robot's centre along each beam to the nearest other robot's disc.
 
     Args:
-        cos, sin: beam directions per robot, ``[n_robots, B]``.
+        heading_cos, heading_sin: ``[n_robots]``; beam_angles: ``[B]`` in the robot frame.
     Returns:
         ``[n_robots, B]``, ``inf`` where no robot lies on the beam.
     """
     a = pairs.first
-    along = pairs.offset[:, 0:1] * cos[a] + pairs.offset[:, 1:2] * sin[a]  # [P, B]
-    across2 = pairs.distance[:, None] ** 2 - along**2
-    half_chord2 = radius * radius - across2
-    hit = (along > 0) & (half_chord2 >= 0)
-    entry = np.where(hit, along - np.sqrt(np.maximum(half_chord2, 0.0)), np.inf)
-    return segment_min(entry, a, pairs.n_robots, np.inf)
+    hc, hs = heading_cos[a], heading_sin[a]
+    ahead = pairs.offset[:, 0] * hc + pairs.offset[:, 1] * hs  # neighbour in the robot frame
+    left = pairs.offset[:, 1] * hc - pairs.offset[:, 0] * hs
+    along = ahead[:, None] * np.cos(beam_angles) + left[:, None] * np.sin(beam_angles)  # [P, B]
+    half_chord2 = radius * radius - pairs.distance[:, None] ** 2 + along**2
+    pair_index, beam = np.nonzero((along > 0) & (half_chord2 >= 0))  # few: beams are sparse
+    entry = along[pair_index, beam] - np.sqrt(half_chord2[pair_index, beam])
+    n_beams = len(beam_angles)
+    hit = np.full(pairs.n_robots * n_beams, np.inf)
+    np.minimum.at(hit, a[pair_index] * n_beams + beam, entry)
+    return hit.reshape(pairs.n_robots, n_beams)
