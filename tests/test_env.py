@@ -104,6 +104,16 @@ def test_bad_input_raises_value_error_naming_allowed_values(kwargs, message):
         make_env(**args)
 
 
+def test_bad_placements_raise():
+    env = make_env("edge", "2d", history=2)
+    with pytest.raises(ValueError, match="positions must have shape"):
+        env.reset(positions=np.zeros((1, 9, 2)))
+    with pytest.raises(ValueError, match="positions must lie in"):
+        env.reset(positions=np.full((1, 10, 2), 1.5))
+    with pytest.raises(ValueError, match="no points"):
+        env.reset(points=np.zeros((1, 2, 2)))
+
+
 def test_bad_action_shape_and_step_before_reset():
     env = make_env("edge", "2d", history=2)
     with pytest.raises(RuntimeError, match="reset"):

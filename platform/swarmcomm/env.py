@@ -190,21 +190,29 @@ class SwarmEnv:
     ) -> None:
         n = len(env_ids)
         cfg = self.config
-        random_pos, random_angles = random_placement(
+        if points is not None and not self.task.n_points:
+            raise ValueError(f"task {cfg.task!r} has no points of interest; do not pass points")
+        drawn_positions, drawn_angles = random_placement(
             self.rng, n, cfg.n_agents, cfg.arena_size, self.spec.radius
         )
         if positions is not None:
-            random_pos = self._checked(positions, (n, cfg.n_agents, 2), "positions")
+            drawn_positions = self._checked(positions, (n, cfg.n_agents, 2), "positions")
+            low, high = self.spec.radius, cfg.arena_size - self.spec.radius
+            if drawn_positions.min() < low or drawn_positions.max() > high:
+                raise ValueError(
+                    f"positions must lie in [{low}, {high}] metres (robot radius "
+                    f"{self.spec.radius} m inside the walls)"
+                )
         if angles is not None:
-            random_angles = self._checked(angles, (n, cfg.n_agents), "angles")
-        self.world.set_state(random_pos, random_angles, env_ids)
+            drawn_angles = self._checked(angles, (n, cfg.n_agents), "angles")
+        self.world.set_state(drawn_positions, drawn_angles, env_ids)
         if self.task.n_points:
-            new_points = self.task.place_points(self.rng, n, cfg.arena_size)
+            drawn_points = self.task.place_points(self.rng, n, cfg.arena_size)
             if points is not None:
-                new_points = self._checked(points, (n, self.task.n_points, 2), "points")
+                drawn_points = self._checked(points, (n, self.task.n_points, 2), "points")
             if self.points is None:
                 self.points = np.zeros((self.n_envs, self.task.n_points, 2))
-            self.points[env_ids] = new_points
+            self.points[env_ids] = drawn_points
         self._steps[env_ids] = 0
         self._returns[env_ids] = 0.0
         for total in self._metric_sums.values():
