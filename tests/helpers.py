@@ -1,6 +1,7 @@
 """Shared test helpers."""
 
 import numpy as np
+import torch
 
 
 def random_swarm(rng: np.random.Generator, n_envs: int = 6, n_agents: int = 12, size: float = 0.6):
@@ -15,3 +16,15 @@ def rotate_translate(positions, angles, theta: float, shift):
     c, s = np.cos(theta), np.sin(theta)
     rotation = np.array([[c, -s], [s, c]])
     return positions @ rotation.T + np.asarray(shift), angles + theta
+
+
+def windows_from_pairs(pairs: torch.Tensor, history: int) -> torch.Tensor:
+    """Zero-padded history windows [T, B, H, D] (oldest first) from trajectories [T, B, D]."""
+    steps = pairs.shape[0]
+    windows = pairs.new_zeros(steps, *pairs.shape[1:-1], history, pairs.shape[-1])
+    for t in range(steps):
+        for j in range(history):
+            source = t - (history - 1 - j)
+            if source >= 0:
+                windows[t, ..., j, :] = pairs[source]
+    return windows

@@ -64,6 +64,8 @@ def test_episode_ends_after_500_steps_and_resets_itself():
     np.testing.assert_allclose(info["episode"]["return"], total)
     assert set(info["episode"]) >= {"env_ids", "return", "length", "edges", "too_close"}
     assert (obs[:, :, 0] == 0).all()  # the new episode's padded history
+    assert info["final_obs"].shape == (2, 10, 2, 43)
+    assert info["final_obs"][:, :, 0].any()  # the finished episode's last window
 
 
 def test_placement_arguments_and_determinism():

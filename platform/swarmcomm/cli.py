@@ -1,7 +1,6 @@
 """The ``platform`` command."""
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -10,12 +9,8 @@ import numpy as np
 from swarmcomm.env import make_env
 from swarmcomm.protocols import PROTOCOLS
 from swarmcomm.render import write_gif
+from swarmcomm.runs.paths import results_dir
 from swarmcomm.tasks import TASKS
-
-
-def results_dir() -> Path:
-    """The local results store: ``$SWARMCOMM_RESULTS`` or ``./results``."""
-    return Path(os.environ.get("SWARMCOMM_RESULTS", "results"))
 
 
 def smooth_random_actions(
@@ -43,6 +38,98 @@ def cmd_demo(args: argparse.Namespace) -> int:
     path = write_gif(frames, Path(out), fps=args.fps)
     print(f"return over {args.steps} steps (random smooth wheel commands): {total:.1f}")
     print(path)
+    return 0
+
+
+def progress_bar(console_progress):
+    """A `swarmcomm.runs.train` progress callback drawing a rich progress bar."""
+    task_id = None
+
+    def report(iteration: int, total: int, metrics: dict[str, float]) -> None:
+        nonlocal task_id
+        info = (
+            f"return {metrics['return_mean']:9.1f}  kl {metrics['kl']:.4f}  "
+            f"{metrics['agent_steps_per_s']:8,.0f} agent-steps/s"
+        )
+        if task_id is None:
+            task_id = console_progress.add_task("train", total=total, completed=0, info="")
+        console_progress.update(task_id, completed=iteration, total=total, info=info)
+
+    return report
+
+
+def make_progress():
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("iteration"),
+        MofNCompleteColumn(),
+        BarColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeRemainingColumn(),
+    )
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from swarmcomm.learn import TrainConfig, budget
+    from swarmcomm.runs import train as runs_train
+
+    if args.resume:
+        with make_progress() as progress:
+            run_id = runs_train.resume(
+                args.resume, args.tracking_uri, args.iterations, progress_bar(progress)
+            )
+        print(f"run {run_id} resumed and finished")
+        return 0
+    settings = budget(args.budget) if args.budget else {}
+    overrides = {
+        "task": args.task,
+        "protocol": args.protocol,
+        "history": args.history,
+        "seed": args.seed,
+        "iterations": args.iterations,
+        "episodes_per_iter": args.episodes_per_iter,
+        "n_envs": args.n_envs,
+    }
+    settings.update({k: v for k, v in overrides.items() if v is not None})
+    if args.episodes_per_iter is None and args.n_envs is not None:
+        settings["episodes_per_iter"] = max(
+            args.n_envs, settings.get("episodes_per_iter", 0) // args.n_envs * args.n_envs
+        )
+    config = TrainConfig().with_overrides(**settings)
+    with make_progress() as progress:
+        run_id = runs_train.train(
+            config, args.tracking_uri, args.experiment, progress_bar(progress)
+        )
+    print(f"run {run_id} finished ({config.iterations} iterations)")
+    print(run_id)
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from swarmcomm.runs import train as runs_train
+
+    try:
+        agents = [int(a) for a in args.agents.split(",") if a.strip()]
+    except ValueError:
+        raise ValueError(
+            f"--agents must be comma-separated integers, got {args.agents!r}"
+        ) from None
+    if not agents or min(agents) < 1:
+        raise ValueError(f"--agents must list swarm sizes >= 1, got {args.agents!r}")
+    rows = runs_train.evaluate_run(args.run_id, agents, args.episodes, args.tracking_uri)
+    names = list(rows[0])
+    print("  ".join(f"{n:>12s}" for n in names))
+    for row in rows:
+        print(
+            "  ".join(f"{row[n]:12.3f}" if n != "agents" else f"{int(row[n]):12d}" for n in names)
+        )
     return 0
 
 
@@ -75,15 +162,51 @@ def build_parser() -> argparse.ArgumentParser:
 
     listing = sub.add_parser("list", help="show the tasks and protocols")
     listing.set_defaults(func=cmd_list)
+
+    train = sub.add_parser("train", help="train a shared TRPO policy, tracked in MLflow")
+    train.add_argument("--task", choices=sorted(TASKS))
+    train.add_argument("--protocol", choices=list(PROTOCOLS))
+    train.add_argument("--history", type=int)
+    train.add_argument("--seed", type=int)
+    train.add_argument("--iterations", type=int)
+    train.add_argument("--episodes-per-iter", type=int)
+    train.add_argument("--n-envs", type=int)
+    train.add_argument(
+        "--budget",
+        choices=["smoke", "quick", "paper"],
+        help="iterations and batch profile (flags override it)",
+    )
+    train.add_argument("--tracking-uri", help="MLflow tracking URI (default: results/mlflow.db)")
+    train.add_argument("--experiment", default="swarmcomm", help="MLflow experiment name")
+    train.add_argument("--resume", metavar="RUN_ID", help="continue a run from its checkpoint")
+    train.set_defaults(func=cmd_train)
+
+    evaluate = sub.add_parser("evaluate", help="run a trained policy on other swarm sizes")
+    evaluate.add_argument("run_id")
+    evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
+    evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("--tracking-uri")
+    evaluate.set_defaults(func=cmd_evaluate)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    for name in ("steps", "every", "fps", "size", "agents", "history"):
-        if getattr(args, name, 1) < 1:
-            parser.error(f"--{name} must be >= 1")
+    for name in (
+        "steps",
+        "every",
+        "fps",
+        "size",
+        "history",
+        "iterations",
+        "episodes_per_iter",
+        "n_envs",
+        "episodes",
+    ):
+        value = getattr(args, name, None)
+        if isinstance(value, int) and value < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
     try:
         return args.func(args)
     except ValueError as error:

@@ -68,7 +68,9 @@ class SwarmEnv:
     ``episode_steps`` steps; with ``auto_reset`` it then starts a new episode at once (the
     returned obs is the new episode's first) and ``info["episode"]`` reports the finished
     episodes: ``env_ids``, ``return`` (undiscounted sum of rewards), ``length`` and the task's
-    metrics averaged over the steps.
+    metrics averaged over the steps; ``info["final_obs"]`` holds their last observations
+    ``[len(env_ids), n_agents, history, act_dim + obs_dim]`` (episodes end by a time limit, so
+    a learner may bootstrap from them).
     """
 
     def __init__(self, config: EnvConfig, auto_reset: bool = True) -> None:
@@ -170,6 +172,7 @@ class SwarmEnv:
         if done.any():
             finished = np.flatnonzero(done)
             info["episode"] = self._episode_summary(finished)
+            info["final_obs"] = self._history[finished].copy()
             if self.auto_reset:
                 self._start_episodes(finished)
         return self._history.copy(), reward.astype(np.float32), done, info

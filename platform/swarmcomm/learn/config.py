@@ -1,0 +1,151 @@
+"""The resolved configuration of one training run, and the budget profiles."""
+
+from dataclasses import asdict, dataclass, fields, replace
+
+from swarmcomm.env import EnvConfig
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that defines a training run. Every field is logged to MLflow as a param.
+
+    Environment (see `swarmcomm.env.EnvConfig`): ``task`` ... ``substeps``.
+    Policy (paper, Section 4.3): each (action, observation) pair -> ``pair_hidden`` ->
+    ``pair_embedding`` units (shared weights), the ``history`` embeddings concatenated ->
+    ``head_hidden`` -> 2 wheel means; tanh activations; state-independent log-std.
+    TRPO defaults follow the authors' later code (max_kl 0.01, cg_iters 10, cg_damping 0.1,
+    gamma 0.99, lambda 0.98, 5 value epochs).
+    """
+
+    task: str = "edge"
+    protocol: str = "2d"
+    history: int = 2
+    seed: int = 0
+    n_agents: int = 10
+    arena_size: float = 1.0
+    radius: float = 0.2
+    n_distance: int = 4
+    n_bearing: int = 8
+    episode_steps: int = 500
+    substeps: int = 5
+    # sampling
+    iterations: int = 200
+    n_envs: int = 16
+    episodes_per_iter: int = 16
+    # policy and value networks
+    pair_hidden: int = 128
+    pair_embedding: int = 16
+    head_hidden: int = 64
+    init_log_std: float = -0.5
+    # TRPO
+    max_kl: float = 0.01
+    cg_iters: int = 10
+    cg_damping: float = 0.1
+    fvp_subsample: float = 0.2
+    line_search_steps: int = 10
+    line_search_backtrack: float = 0.5
+    gamma: float = 0.99
+    gae_lambda: float = 0.98
+    normalize_advantages: bool = True
+    # value function
+    value_lr: float = 1e-3
+    value_epochs: int = 5
+    value_minibatch: int = 4096
+    # bookkeeping
+    checkpoint_every: int = 10
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        self.env_config()  # validates the environment fields
+        positive_ints = (
+            "iterations",
+            "n_envs",
+            "episodes_per_iter",
+            "pair_hidden",
+            "pair_embedding",
+            "head_hidden",
+            "cg_iters",
+            "line_search_steps",
+            "value_epochs",
+            "value_minibatch",
+            "checkpoint_every",
+            "torch_threads",
+        )
+        for name in positive_ints:
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.episodes_per_iter % self.n_envs:
+            raise ValueError(
+                f"episodes_per_iter ({self.episodes_per_iter}) must be a multiple of n_envs "
+                f"({self.n_envs}): every arena runs whole episodes"
+            )
+        for name in ("max_kl", "value_lr"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("gamma", "gae_lambda", "fvp_subsample", "line_search_backtrack"):
+            value = getattr(self, name)
+            if not 0 < value <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+        if self.cg_damping < 0:
+            raise ValueError(f"cg_damping must be >= 0, got {self.cg_damping!r}")
+
+    def env_config(
+        self, n_envs: int | None = None, n_agents: int | None = None, seed: int | None = None
+    ) -> EnvConfig:
+        return EnvConfig(
+            task=self.task,
+            protocol=self.protocol,
+            history=self.history,
+            n_agents=self.n_agents if n_agents is None else n_agents,
+            n_envs=self.n_envs if n_envs is None else n_envs,
+            seed=self.seed if seed is None else seed,
+            arena_size=self.arena_size,
+            radius=self.radius,
+            n_distance=self.n_distance,
+            n_bearing=self.n_bearing,
+            episode_steps=self.episode_steps,
+            substeps=self.substeps,
+        )
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "TrainConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = set(values) - known
+        if unknown:
+            raise ValueError(f"unknown config field(s) {sorted(unknown)}; allowed: {sorted(known)}")
+        return cls(**values)
+
+    def with_overrides(self, **overrides) -> "TrainConfig":
+        """A copy with the given fields replaced (None values are ignored)."""
+        given = {k: v for k, v in overrides.items() if v is not None}
+        known = {f.name for f in fields(self)}
+        unknown = set(given) - known
+        if unknown:
+            raise ValueError(f"unknown config field(s) {sorted(unknown)}; allowed: {sorted(known)}")
+        return replace(self, **given)
+
+
+# Budget profiles: how much experience a run gets. Chosen from edge/2d learning curves on one
+# core (see the README): smoke runs in seconds for CI, quick in a few minutes, paper reaches
+# the plateau.
+BUDGETS: dict[str, dict] = {
+    "smoke": {
+        "iterations": 2,
+        "n_envs": 2,
+        "episodes_per_iter": 2,
+        "episode_steps": 50,
+        "checkpoint_every": 1,
+    },
+    "quick": {"iterations": 60, "n_envs": 16, "episodes_per_iter": 16},
+    "paper": {"iterations": 400, "n_envs": 32, "episodes_per_iter": 32},
+}
+
+
+def budget(name: str) -> dict:
+    if name not in BUDGETS:
+        raise ValueError(f"unknown budget {name!r}; allowed: {', '.join(BUDGETS)}")
+    return dict(BUDGETS[name])

@@ -1,0 +1,193 @@
+"""Trust Region Policy Optimization (Schulman et al. 2015) with parameter sharing.
+
+All robots' transitions form one batch for the single shared policy (paper, Section 3.3). The
+step: the surrogate gradient g, the natural direction s = F^-1 g by conjugate gradient on
+Fisher-vector products (on a subsample of the batch), scaled so that 0.5 s^T F s = max_kl, then
+a backtracking line search that accepts the first step improving the surrogate with a mean KL
+within max_kl, and restores the old parameters when none does.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch.nn.utils import parameters_to_vector, vector_to_parameters
+
+from swarmcomm.learn.policy import HistoryPolicy, ValueNet, log_prob
+
+
+def conjugate_gradient(
+    matvec: Callable[[torch.Tensor], torch.Tensor],
+    b: torch.Tensor,
+    iterations: int = 10,
+    residual_tol: float = 1e-10,
+) -> torch.Tensor:
+    """Approximately solve ``A x = b`` for symmetric positive-definite ``A`` given ``x -> A x``."""
+    x = torch.zeros_like(b)
+    r = b.clone()
+    p = b.clone()
+    r_dot = r @ r
+    for _ in range(iterations):
+        if r_dot < residual_tol:
+            break
+        ap = matvec(p)
+        alpha = r_dot / (p @ ap)
+        x += alpha * p
+        r -= alpha * ap
+        new_r_dot = r @ r
+        p = r + (new_r_dot / r_dot) * p
+        r_dot = new_r_dot
+    return x
+
+
+def gaussian_kl(old: torch.distributions.Normal, new: torch.distributions.Normal) -> torch.Tensor:
+    """Mean over samples of KL(old || new), summed over action dimensions."""
+    return torch.distributions.kl_divergence(old, new).sum(-1).mean()
+
+
+def fisher_vector_product(
+    policy: HistoryPolicy, pairs: torch.Tensor, vector: torch.Tensor, damping: float
+) -> torch.Tensor:
+    """``(F + damping I) v``, F the Hessian of the mean KL at the current parameters.
+
+    Args:
+        pairs: trajectories ``[T, B, D]`` (see `HistoryNet.forward_trajectories`).
+    """
+    params = [p for p in policy.parameters() if p.requires_grad]
+    dist = policy.trajectory_distribution(pairs)
+    old = torch.distributions.Normal(dist.loc.detach(), dist.scale.detach())
+    kl = gaussian_kl(old, dist)
+    grads = torch.autograd.grad(kl, params, create_graph=True)
+    flat_grad = torch.cat([g.reshape(-1) for g in grads])
+    hvp = torch.autograd.grad(flat_grad @ vector, params)
+    return torch.cat([g.reshape(-1) for g in hvp]) + damping * vector
+
+
+@dataclass
+class TRPOStats:
+    kl: float
+    entropy: float
+    surrogate_gain: float
+    line_search_steps: int
+    step_accepted: bool
+
+
+@dataclass
+class Batch:
+    """Whole trajectories of ``T`` steps for ``B`` robots (all arenas' robots side by side).
+
+    Attributes:
+        pairs: ``[T, B, D]`` the newest (previous action, observation) pair of each window.
+        actions: ``[T, B, 2]``; advantages, returns: ``[T, B]``.
+    """
+
+    pairs: torch.Tensor
+    actions: torch.Tensor
+    advantages: torch.Tensor
+    returns: torch.Tensor
+
+    @property
+    def n_trajectories(self) -> int:
+        return self.pairs.shape[1]
+
+
+def trpo_step(
+    policy: HistoryPolicy,
+    batch: Batch,
+    max_kl: float = 0.01,
+    cg_iters: int = 10,
+    cg_damping: float = 0.1,
+    fvp_subsample: float = 1.0,
+    line_search_steps: int = 10,
+    backtrack: float = 0.5,
+    generator: torch.Generator | None = None,
+) -> TRPOStats:
+    """One TRPO policy update in place; returns what happened."""
+    params = [p for p in policy.parameters() if p.requires_grad]
+    with torch.no_grad():
+        old_dist = policy.trajectory_distribution(batch.pairs)
+        old_dist = torch.distributions.Normal(old_dist.loc, old_dist.scale)
+        old_log_prob = log_prob(old_dist, batch.actions)
+
+    def surrogate() -> torch.Tensor:
+        new_log_prob = log_prob(policy.trajectory_distribution(batch.pairs), batch.actions)
+        return (torch.exp(new_log_prob - old_log_prob) * batch.advantages).mean()
+
+    loss = surrogate()
+    grads = torch.autograd.grad(loss, params)
+    g = torch.cat([grad.reshape(-1) for grad in grads]).detach()
+    entropy = float(old_dist.entropy().sum(-1).mean())
+    if not torch.isfinite(g).all():
+        raise FloatingPointError("non-finite policy gradient")
+
+    n = batch.n_trajectories
+    n_sub = max(1, int(round(fvp_subsample * n)))
+    sub = batch.pairs
+    if n_sub < n:  # a random subset of whole trajectories
+        sub = batch.pairs[:, torch.randperm(n, generator=generator)[:n_sub]]
+
+    def fvp(v: torch.Tensor) -> torch.Tensor:
+        return fisher_vector_product(policy, sub, v, cg_damping)
+
+    direction = conjugate_gradient(fvp, g, cg_iters)
+    shs = 0.5 * direction @ fvp(direction)
+    if not (torch.isfinite(shs) and shs > 0):
+        return TRPOStats(0.0, entropy, 0.0, 0, False)
+    full_step = direction * torch.sqrt(max_kl / shs)
+
+    old_params = parameters_to_vector(params).detach().clone()
+    old_loss = float(loss.detach())
+    with torch.no_grad():
+        for k in range(line_search_steps):
+            vector_to_parameters(old_params + backtrack**k * full_step, params)
+            new_loss = float(surrogate())
+            kl = float(gaussian_kl(old_dist, policy.trajectory_distribution(batch.pairs)))
+            if kl <= max_kl and new_loss > old_loss and torch.isfinite(torch.tensor(new_loss)):
+                return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
+        vector_to_parameters(old_params, params)
+    return TRPOStats(0.0, entropy, 0.0, line_search_steps, False)
+
+
+def fit_value(
+    value: ValueNet,
+    optimizer: torch.optim.Optimizer,
+    pairs: torch.Tensor,
+    returns: torch.Tensor,
+    epochs: int,
+    minibatch: int,
+    generator: torch.Generator | None = None,
+) -> float:
+    """Regress V(h) on the returns with Adam over minibatches of whole trajectories.
+
+    Args:
+        pairs: ``[T, B, D]``; returns: ``[T, B]``; minibatch: samples per Adam step (rounded to
+            whole trajectories).
+    Returns:
+        the mean squared error of the last epoch, in units of the returns squared.
+    """
+    steps, n = returns.shape
+    per_batch = max(1, minibatch // steps)
+    value.set_target_statistics(returns)
+    targets = (returns - value.target_mean) / value.target_std
+    epoch_loss = 0.0
+    for _ in range(epochs):
+        order = torch.randperm(n, generator=generator)
+        total = 0.0
+        for start in range(0, n, per_batch):
+            index = order[start : start + per_batch]
+            prediction = value.normalized_trajectories(pairs[:, index])
+            loss = ((prediction - targets[:, index]) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += float(loss.detach()) * len(index)
+        epoch_loss = total / n
+    return epoch_loss * float(value.target_std) ** 2
+
+
+def explained_variance(predicted: torch.Tensor, target: torch.Tensor) -> float:
+    """1 - Var[target - predicted] / Var[target] (1 is perfect, <= 0 is no better than a mean)."""
+    var = target.var()
+    if var == 0:
+        return float("nan")
+    return float(1 - (target - predicted).var() / var)

@@ -1,0 +1,1 @@
+"""Running experiments: training runs tracked in MLflow."""

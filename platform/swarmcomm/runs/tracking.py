@@ -1,0 +1,144 @@
+"""MLflow as the record: the local store, one run per training, metrics, checkpoints, curves.
+
+Default store: an sqlite database ``results/mlflow.db`` with artifacts under
+``results/artifacts/``; any other tracking URI (e.g. an MLflow server) works the same.
+"""
+
+import csv
+import json
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from mlflow.entities import Metric, Param, RunTag
+from mlflow.tracking import MlflowClient
+
+import swarmcomm
+from swarmcomm.runs.paths import results_dir
+
+DEFAULT_EXPERIMENT = "swarmcomm"
+CHECKPOINT_DIR = "checkpoints"
+LAST_CHECKPOINT = "last.pt"
+
+
+def default_tracking_uri() -> str:
+    return f"sqlite:///{(results_dir() / 'mlflow.db').resolve()}"
+
+
+def open_store(tracking_uri: str | None = None) -> MlflowClient:
+    """A client on the tracking store; the local sqlite store is created when missing."""
+    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+    uri = tracking_uri or default_tracking_uri()
+    if uri.startswith("sqlite:///"):
+        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    return MlflowClient(tracking_uri=uri)
+
+
+def experiment_id(client: MlflowClient, name: str) -> str:
+    """The id of experiment ``name``, created when missing (local artifacts under results/)."""
+    experiment = client.get_experiment_by_name(name)
+    if experiment is not None:
+        return experiment.experiment_id
+    location = None
+    if client.tracking_uri.startswith("sqlite:///"):
+        location = (results_dir() / "artifacts").resolve().as_uri()
+    return client.create_experiment(name, artifact_location=location)
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+
+class RunRecorder:
+    """Writes one training run: params, tags, per-iteration metrics, artifacts."""
+
+    def __init__(self, client: MlflowClient, run_id: str) -> None:
+        self.client, self.run_id = client, run_id
+
+    @classmethod
+    def start(
+        cls,
+        client: MlflowClient,
+        experiment: str,
+        config: dict,
+        run_name: str,
+        tags: dict[str, str] | None = None,
+    ) -> "RunRecorder":
+        all_tags = {
+            "task": str(config["task"]),
+            "protocol": str(config["protocol"]),
+            "history": str(config["history"]),
+            "seed": str(config["seed"]),
+            "git_commit": git_commit(),
+            "swarmcomm_version": swarmcomm.__version__,
+            "mlflow.runName": run_name,
+            **(tags or {}),
+        }
+        run = client.create_run(experiment_id(client, experiment), run_name=run_name, tags=all_tags)
+        recorder = cls(client, run.info.run_id)
+        params = [Param(k, str(v)) for k, v in sorted(config.items())]
+        for start in range(0, len(params), 100):
+            client.log_batch(recorder.run_id, params=params[start : start + 100])
+        recorder.log_json(config, "config.json")
+        return recorder
+
+    def log_metrics(self, metrics: dict[str, float], step: int) -> None:
+        now = int(time.time() * 1000)
+        batch = [Metric(k, float(v), now, step) for k, v in metrics.items()]
+        self.client.log_batch(self.run_id, metrics=batch)
+
+    def set_tags(self, tags: dict[str, str]) -> None:
+        self.client.log_batch(self.run_id, tags=[RunTag(k, str(v)) for k, v in tags.items()])
+
+    def log_json(self, obj, name: str, artifact_path: str | None = None) -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / name
+            path.write_text(json.dumps(obj, indent=2, sort_keys=True))
+            self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+    def log_csv(self, rows: list[dict], name: str) -> None:
+        if not rows:
+            return
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / name
+            with path.open("w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+                writer.writeheader()
+                writer.writerows(rows)
+            self.client.log_artifact(self.run_id, str(path))
+
+    def log_checkpoint(self, state: dict, iteration: int) -> None:
+        """Store ``checkpoints/iter_XXXXX.pt`` and refresh ``checkpoints/last.pt``."""
+        with tempfile.TemporaryDirectory() as tmp:
+            numbered = Path(tmp) / f"iter_{iteration:05d}.pt"
+            torch.save(state, numbered)
+            last = Path(tmp) / LAST_CHECKPOINT
+            last.write_bytes(numbered.read_bytes())
+            self.client.log_artifact(self.run_id, str(numbered), CHECKPOINT_DIR)
+            self.client.log_artifact(self.run_id, str(last), CHECKPOINT_DIR)
+
+    def finish(self, status: str = "FINISHED") -> None:
+        self.client.set_terminated(self.run_id, status)
+
+
+def load_checkpoint(client: MlflowClient, run_id: str, name: str = LAST_CHECKPOINT) -> dict:
+    """A run's checkpoint, loaded with ``weights_only=True``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            path = client.download_artifacts(run_id, f"{CHECKPOINT_DIR}/{name}", tmp)
+        except Exception as error:  # MLflow raises several types for a missing artifact
+            raise ValueError(f"run {run_id} has no checkpoint {CHECKPOINT_DIR}/{name}") from error
+        return torch.load(path, weights_only=True)

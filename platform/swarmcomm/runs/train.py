@@ -1,0 +1,102 @@
+"""One training run end to end: a Trainer driven to its budget, recorded in MLflow."""
+
+import traceback
+from collections.abc import Callable
+
+from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
+from swarmcomm.runs.tracking import (
+    DEFAULT_EXPERIMENT,
+    RunRecorder,
+    load_checkpoint,
+    open_store,
+)
+
+Progress = Callable[[int, int, dict[str, float]], None]
+
+
+def run_name(config: TrainConfig) -> str:
+    return f"{config.task}-{config.protocol}-h{config.history}-s{config.seed}"
+
+
+def train(
+    config: TrainConfig,
+    tracking_uri: str | None = None,
+    experiment: str = DEFAULT_EXPERIMENT,
+    progress: Progress | None = None,
+    tags: dict[str, str] | None = None,
+) -> str:
+    """Train from scratch; returns the MLflow run id."""
+    client = open_store(tracking_uri)
+    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), tags)
+    trainer = Trainer(config)
+    _drive(trainer, recorder, [], progress)
+    return recorder.run_id
+
+
+def resume(
+    run_id: str,
+    tracking_uri: str | None = None,
+    iterations: int | None = None,
+    progress: Progress | None = None,
+) -> str:
+    """Continue a run from its last checkpoint, in the same MLflow run.
+
+    ``iterations`` raises the run's total number of iterations (default: the configured one).
+    """
+    client = open_store(tracking_uri)
+    state = load_checkpoint(client, run_id)
+    config = TrainConfig.from_dict(state["config"])
+    if iterations is not None:
+        config = config.with_overrides(iterations=iterations)
+    trainer = Trainer(config)
+    trainer.load_state_dict(state)
+    recorder = RunRecorder(client, run_id)
+    client.update_run(run_id, status="RUNNING")
+    recorder.set_tags({"resumed_from_iteration": str(trainer.iteration)})
+    _drive(trainer, recorder, list(state.get("curve", [])), progress)
+    return run_id
+
+
+def _drive(
+    trainer: Trainer, recorder: RunRecorder, curve: list[dict], progress: Progress | None
+) -> None:
+    config = trainer.config
+    try:
+        while trainer.iteration < config.iterations:
+            metrics = trainer.iterate()
+            recorder.log_metrics(metrics, step=trainer.iteration)
+            curve.append({"iteration": trainer.iteration, **metrics})
+            if progress:
+                progress(trainer.iteration, config.iterations, metrics)
+            last = trainer.iteration == config.iterations
+            if last or trainer.iteration % config.checkpoint_every == 0:
+                recorder.log_checkpoint({**trainer.state_dict(), "curve": curve}, trainer.iteration)
+        recorder.log_csv(curve, "curve.csv")
+    except BaseException as error:
+        reason = f"{type(error).__name__}: {error}"
+        recorder.set_tags({"failure_reason": reason[:5000]})
+        recorder.log_json({"traceback": traceback.format_exc()}, "failure.json")
+        recorder.finish("KILLED" if isinstance(error, KeyboardInterrupt) else "FAILED")
+        raise
+    recorder.finish("FINISHED")
+
+
+def evaluate_run(
+    run_id: str,
+    agents: list[int],
+    episodes: int,
+    tracking_uri: str | None = None,
+    seed: int = 12345,
+) -> list[dict[str, float]]:
+    """Evaluate a run's final policy (mean actions) on several swarm sizes; logs the table."""
+    client = open_store(tracking_uri)
+    config, policy = load_policy(load_checkpoint(client, run_id))
+    rows = [evaluate_policy(policy, config, n, episodes, seed) for n in agents]
+    recorder = RunRecorder(client, run_id)
+    for row in rows:
+        n = int(row["agents"])
+        recorder.log_metrics(
+            {f"eval_{k}_n{n}": v for k, v in row.items() if k != "agents"}, step=config.iterations
+        )
+    recorder.log_json({"episodes": episodes, "seed": seed, "rows": rows}, "evaluation.json")
+    return rows

@@ -1,0 +1,92 @@
+import torch
+
+from helpers import windows_from_pairs
+from swarmcomm.learn import HistoryNet, HistoryPolicy, conjugate_gradient, fisher_vector_product
+from swarmcomm.learn.trpo import Batch, gaussian_kl, trpo_step
+
+
+def test_conjugate_gradient_solves_spd_system():
+    g = torch.Generator().manual_seed(0)
+    m = torch.randn(12, 12, generator=g, dtype=torch.float64)
+    a = m @ m.T + 12 * torch.eye(12, dtype=torch.float64)
+    b = torch.randn(12, generator=g, dtype=torch.float64)
+    x = conjugate_gradient(lambda v: a @ v, b, iterations=50, residual_tol=1e-24)
+    torch.testing.assert_close(a @ x, b)
+
+
+def small_policy(history: int = 2, pair_dim: int = 3) -> HistoryPolicy:
+    torch.manual_seed(0)
+    policy = HistoryPolicy(history, pair_dim, pair_hidden=4, pair_embedding=3, head_hidden=4)
+    with torch.no_grad():  # a mean function far from the near-zero initialization
+        for p in policy.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    return policy.double()
+
+
+def test_trajectory_forward_equals_window_forward():
+    for history in (1, 2, 4):
+        net = HistoryNet(history, 5, 3).double()
+        pairs = torch.randn(7, 4, 5, dtype=torch.float64)
+        torch.testing.assert_close(
+            net.forward_trajectories(pairs), net(windows_from_pairs(pairs, history))
+        )
+
+
+def test_fisher_vector_product_equals_hessian_of_kl():
+    policy = small_policy()
+    pairs = torch.randn(5, 4, 3, dtype=torch.float64)
+    windows = windows_from_pairs(pairs, 2)
+    names = [name for name, _ in policy.named_parameters()]
+    shapes = [p.shape for p in policy.parameters()]
+    flat = torch.cat([p.detach().reshape(-1) for p in policy.parameters()])
+    with torch.no_grad():
+        old = policy(windows)
+
+    def kl_at(vector: torch.Tensor) -> torch.Tensor:
+        values, offset = {}, 0
+        for name, shape in zip(names, shapes, strict=True):
+            size = shape.numel()
+            values[name] = vector[offset : offset + size].reshape(shape)
+            offset += size
+        return gaussian_kl(old, torch.func.functional_call(policy, values, (windows,)))
+
+    hessian = torch.autograd.functional.hessian(kl_at, flat)
+    v = torch.randn(flat.numel(), dtype=torch.float64)
+    torch.testing.assert_close(fisher_vector_product(policy, pairs, v, 0.0), hessian @ v)
+    torch.testing.assert_close(fisher_vector_product(policy, pairs, v, 0.1), hessian @ v + 0.1 * v)
+
+
+def random_batch(policy: HistoryPolicy, steps: int = 50, robots: int = 40) -> Batch:
+    g = torch.Generator().manual_seed(1)
+    pairs = torch.randn(steps, robots, policy.net.pair_dim, generator=g, dtype=torch.float64)
+    with torch.no_grad():
+        actions = policy.trajectory_distribution(pairs).sample()
+    # Advantages that reward larger first wheel commands: there is a direction to move in.
+    advantages = actions[..., 0] - actions[..., 0].mean()
+    return Batch(pairs, actions, advantages, torch.zeros(steps, robots, dtype=torch.float64))
+
+
+def test_trpo_step_respects_the_kl_bound_and_improves_the_surrogate():
+    for max_kl in (0.001, 0.01, 0.05):
+        policy = small_policy(pair_dim=6)
+        batch = random_batch(policy)
+        with torch.no_grad():
+            old = policy.trajectory_distribution(batch.pairs)
+        stats = trpo_step(policy, batch, max_kl=max_kl, cg_iters=10, cg_damping=0.1)
+        assert stats.step_accepted
+        assert stats.surrogate_gain > 0
+        with torch.no_grad():
+            measured = float(gaussian_kl(old, policy.trajectory_distribution(batch.pairs)))
+        assert measured <= 1.5 * max_kl
+        assert abs(measured - stats.kl) < 1e-9
+
+
+def test_rejected_step_restores_the_parameters():
+    policy = small_policy(pair_dim=6)
+    batch = random_batch(policy)
+    batch.advantages = torch.zeros_like(batch.advantages)  # nothing can improve the surrogate
+    before = [p.detach().clone() for p in policy.parameters()]
+    stats = trpo_step(policy, batch, max_kl=0.01)
+    assert not stats.step_accepted
+    for old, new in zip(before, policy.parameters(), strict=True):
+        assert torch.equal(old, new)
