@@ -45,22 +45,52 @@ def gaussian_kl(old: torch.distributions.Normal, new: torch.distributions.Normal
     return torch.distributions.kl_divergence(old, new).sum(-1).mean()
 
 
-def fisher_vector_product(
-    policy: HistoryPolicy, pairs: torch.Tensor, vector: torch.Tensor, damping: float
-) -> torch.Tensor:
-    """``(F + damping I) v``, F the Hessian of the mean KL at the current parameters.
+def fisher_product(
+    policy: HistoryPolicy, pairs: torch.Tensor, damping: float
+) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``v -> (F + damping I) v``, F the Hessian of the mean KL at the current parameters.
+
+    For a Gaussian with state-independent log-std the Fisher is known in closed form:
+    ``J^T diag(1 / sigma^2) J / n`` for the mean network (J the Jacobian of the action means
+    over all ``n`` samples) and ``2 I`` for the log-std, with no cross terms. The means and the
+    linear map ``w -> J^T w`` are recorded once; each product is then two reverse-mode passes:
+    ``J v`` as the gradient of ``(J^T w) . v`` with respect to ``w``, and ``J^T u``.
 
     Args:
         pairs: trajectories ``[T, B, D]`` (see `HistoryNet.forward_trajectories`).
     """
-    params = [p for p in policy.parameters() if p.requires_grad]
-    dist = policy.trajectory_distribution(pairs)
-    old = torch.distributions.Normal(dist.loc.detach(), dist.scale.detach())
-    kl = gaussian_kl(old, dist)
-    grads = torch.autograd.grad(kl, params, create_graph=True)
-    flat_grad = torch.cat([g.reshape(-1) for g in grads])
-    hvp = torch.autograd.grad(flat_grad @ vector, params)
-    return torch.cat([g.reshape(-1) for g in hvp]) + damping * vector
+    names = [name for name, _ in policy.named_parameters()]
+    params = [p for _, p in policy.named_parameters()]
+    net_index = [i for i, name in enumerate(names) if name != "log_std"]
+    net_params = [params[i] for i in net_index]
+    means = policy.net.forward_trajectories(pairs)
+    dummy = torch.zeros_like(means, requires_grad=True)
+    transposed = torch.autograd.grad(means, net_params, dummy, create_graph=True)
+    inverse_variance = policy.log_std.detach().mul(-2).exp()
+    n_samples = pairs.shape[0] * pairs.shape[1]
+    sizes = [p.numel() for p in params]
+
+    def product(vector: torch.Tensor) -> torch.Tensor:
+        chunks = vector.split(sizes)
+        along = sum(
+            (g * chunks[i].view_as(g)).sum() for g, i in zip(transposed, net_index, strict=True)
+        )
+        (jv,) = torch.autograd.grad(along, dummy, retain_graph=True)
+        weighted = jv * inverse_variance / n_samples
+        jtu = torch.autograd.grad(means, net_params, weighted, retain_graph=True)
+        parts = [2.0 * chunk for chunk in chunks]  # the log-std block
+        for g, i in zip(jtu, net_index, strict=True):
+            parts[i] = g.reshape(-1)
+        return torch.cat(parts) + damping * vector
+
+    return product
+
+
+def fisher_vector_product(
+    policy: HistoryPolicy, pairs: torch.Tensor, vector: torch.Tensor, damping: float
+) -> torch.Tensor:
+    """``(F + damping I) v`` (see `fisher_product`)."""
+    return fisher_product(policy, pairs, damping)(vector)
 
 
 @dataclass
@@ -126,8 +156,7 @@ def trpo_step(
     if n_sub < n:  # a random subset of whole trajectories
         sub = batch.pairs[:, torch.randperm(n, generator=generator)[:n_sub]]
 
-    def fvp(v: torch.Tensor) -> torch.Tensor:
-        return fisher_vector_product(policy, sub, v, cg_damping)
+    fvp = fisher_product(policy, sub, cg_damping)
 
     direction = conjugate_gradient(fvp, g, cg_iters)
     shs = 0.5 * direction @ fvp(direction)
