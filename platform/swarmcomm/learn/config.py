@@ -129,9 +129,9 @@ class TrainConfig:
         return replace(self, **given)
 
 
-# Budget profiles: how much experience a run gets. Chosen from edge/2d learning curves on one
-# core (see the README): smoke runs in seconds for CI, quick in a few minutes, paper reaches
-# the plateau.
+# Budget profiles: how much experience a run gets, chosen from edge/2d/history 2 learning curves
+# (three seeds): the return plateaus around 5,000 after 40-50 iterations of 16 episodes. smoke
+# runs in seconds (CI), quick gets close to the plateau in a few minutes, paper runs well into it.
 BUDGETS: dict[str, dict] = {
     "smoke": {
         "iterations": 2,
@@ -141,7 +141,7 @@ BUDGETS: dict[str, dict] = {
         "checkpoint_every": 1,
     },
     "quick": {"iterations": 60, "n_envs": 16, "episodes_per_iter": 16},
-    "paper": {"iterations": 400, "n_envs": 32, "episodes_per_iter": 32},
+    "paper": {"iterations": 200, "n_envs": 16, "episodes_per_iter": 16},
 }
 
 
