@@ -133,13 +133,110 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.executors import LocalExecutor
+    from swarmcomm.runs.registry import load_sweep, unique_cells
+    from swarmcomm.runs.sweep import run_sweep
+
+    sweep = load_sweep(args.name, args.seeds, args.budget)
+    cells = unique_cells(sweep)
+    if args.dry_run:
+        print(f"sweep {sweep.name}: {len(sweep.cells)} cells, {len(cells)} unique trainings")
+        for cell in cells:
+            print(f"  {cell.sweep:14s} {cell.variant:10s} seed {cell.seed}  key {cell.key}")
+        return 0
+    if args.backend == "ray":
+        from swarmcomm.runs.executors import RayExecutor
+
+        executor = RayExecutor(args.ray_address, args.workers)
+    else:
+        executor = LocalExecutor(args.workers)
+    try:
+        with make_sweep_display(len(cells)) as show:
+            counts = run_sweep(
+                sweep, executor, args.tracking_uri, args.experiment, args.retries, show
+            )
+    finally:
+        executor.shutdown()
+    print(
+        f"sweep {sweep.name}: {counts['finished']} finished, {counts['failed']} failed "
+        f"of {len(cells)} cells"
+    )
+    return 0 if counts["failed"] == 0 else 1
+
+
+class make_sweep_display:
+    """A rich progress bar: cells done / running / failed / pending and an ETA."""
+
+    def __init__(self, total: int) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        self.progress = Progress(
+            TextColumn("cells"),
+            MofNCompleteColumn(),
+            BarColumn(),
+            TextColumn("{task.fields[info]}"),
+        )
+        self.total = total
+
+    def __enter__(self):
+        self.progress.__enter__()
+        self.task = self.progress.add_task("sweep", total=self.total, info="")
+        return self
+
+    def __exit__(self, *exc):
+        return self.progress.__exit__(*exc)
+
+    def __call__(self, report) -> None:
+        c = report.counts
+        eta = "--" if report.eta_s is None else f"{report.eta_s / 60:.1f} min"
+        info = (
+            f"done {c['finished']}  running {c['running']}  failed {c['failed']}  "
+            f"pending {c['pending']}  eta {eta}"
+        )
+        self.progress.update(self.task, completed=c["finished"], info=info)
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.registry import load_sweep, unique_cells
+    from swarmcomm.runs.sweep import cell_states
+    from swarmcomm.runs.tracking import open_store
+
+    sweep = load_sweep(args.name, args.seeds, args.budget)
+    cells = unique_cells(sweep)
+    states = cell_states(open_store(args.tracking_uri), args.experiment, cells)
+    print(
+        f"{'sweep':14s} {'variant':10s} {'seed':>4s}  {'state':9s} {'iter':>5s} "
+        f"{'return':>10s}  run"
+    )
+    for cell in cells:
+        st = states[cell.key]
+        ret = "" if st.latest_return is None else f"{st.latest_return:10.1f}"
+        print(
+            f"{cell.sweep:14s} {cell.variant:10s} {cell.seed:4d}  {st.status:9s} "
+            f"{st.iterations:5d} {ret:>10s}  {st.run_id or ''}"
+        )
+    counts = {
+        s: sum(1 for c in cells if states[c.key].status == s)
+        for s in ("finished", "running", "failed", "dead", "pending")
+    }
+    print("  ".join(f"{k} {v}" for k, v in counts.items()))
+    return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
+
     print("tasks:")
     for name, task in TASKS.items():
         print(f"  {name:8s} {task.description}")
     print("protocols:")
     for name, protocol in PROTOCOLS.items():
         print(f"  {name:8s} {protocol.description}")
+    print("sweeps:")
+    for name in list_sweeps():
+        sweep = load_sweep(name)
+        print(f"  {name:13s} {len(unique_cells(sweep)):3d} cells  {sweep.description}")
     return 0
 
 
@@ -181,6 +278,27 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", metavar="RUN_ID", help="continue a run from its checkpoint")
     train.set_defaults(func=cmd_train)
 
+    sweep = sub.add_parser("sweep", help="train every cell of a named sweep (resumable)")
+    sweep.add_argument("name")
+    sweep.add_argument("--workers", type=int, help="parallel cells (default: cores)")
+    sweep.add_argument("--backend", choices=["local", "ray"], default="local")
+    sweep.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray)")
+    sweep.add_argument("--seeds", type=int, help="seeds per variant (default: the file's)")
+    sweep.add_argument("--budget", choices=["smoke", "quick", "paper"])
+    sweep.add_argument("--retries", type=int, default=2, help="reruns of a failed cell")
+    sweep.add_argument("--dry-run", action="store_true", help="list the cells, train nothing")
+    sweep.add_argument("--tracking-uri")
+    sweep.add_argument("--experiment", default="sweeps")
+    sweep.set_defaults(func=cmd_sweep)
+
+    status = sub.add_parser("status", help="the state of every cell of a sweep")
+    status.add_argument("name")
+    status.add_argument("--seeds", type=int)
+    status.add_argument("--budget", choices=["smoke", "quick", "paper"])
+    status.add_argument("--tracking-uri")
+    status.add_argument("--experiment", default="sweeps")
+    status.set_defaults(func=cmd_status)
+
     evaluate = sub.add_parser("evaluate", help="run a trained policy on other swarm sizes")
     evaluate.add_argument("run_id")
     evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
@@ -207,6 +325,8 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name, None)
         if isinstance(value, int) and value < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if getattr(args, "retries", 0) < 0:
+        parser.error("--retries must be >= 0")
     try:
         return args.func(args)
     except ValueError as error:

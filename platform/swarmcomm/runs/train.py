@@ -4,6 +4,7 @@ import traceback
 from collections.abc import Callable
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
+from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
     RunRecorder,
@@ -24,12 +25,15 @@ def train(
     experiment: str = DEFAULT_EXPERIMENT,
     progress: Progress | None = None,
     tags: dict[str, str] | None = None,
+    on_start: Callable[[str], None] | None = None,
 ) -> str:
-    """Train from scratch; returns the MLflow run id."""
+    """Train from scratch; returns the MLflow run id (also given to ``on_start`` at once)."""
     client = open_store(tracking_uri)
-    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), tags)
-    trainer = Trainer(config)
-    _drive(trainer, recorder, [], progress)
+    all_tags = {"run_key": run_key(config), **(tags or {})}
+    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), all_tags)
+    if on_start:
+        on_start(recorder.run_id)
+    _drive(lambda: Trainer(config), recorder, [], progress)
     return recorder.run_id
 
 
@@ -48,20 +52,29 @@ def resume(
     config = TrainConfig.from_dict(state["config"])
     if iterations is not None:
         config = config.with_overrides(iterations=iterations)
-    trainer = Trainer(config)
-    trainer.load_state_dict(state)
     recorder = RunRecorder(client, run_id)
     client.update_run(run_id, status="RUNNING")
-    recorder.set_tags({"resumed_from_iteration": str(trainer.iteration)})
-    _drive(trainer, recorder, list(state.get("curve", [])), progress)
+    recorder.set_tags({"resumed_from_iteration": str(state["iteration"])})
+
+    def restored() -> Trainer:
+        trainer = Trainer(config)
+        trainer.load_state_dict(state)
+        return trainer
+
+    _drive(restored, recorder, list(state.get("curve", [])), progress)
     return run_id
 
 
 def _drive(
-    trainer: Trainer, recorder: RunRecorder, curve: list[dict], progress: Progress | None
+    make_trainer: Callable[[], Trainer],
+    recorder: RunRecorder,
+    curve: list[dict],
+    progress: Progress | None,
 ) -> None:
-    config = trainer.config
+    """Iterate to the configured budget; on any error the run ends FAILED with the reason."""
     try:
+        trainer = make_trainer()
+        config = trainer.config
         while trainer.iteration < config.iterations:
             metrics = trainer.iterate()
             recorder.log_metrics(metrics, step=trainer.iteration)

@@ -1,0 +1,62 @@
+"""Where sweep cells run: a local process pool or a Ray cluster.
+
+An executor offers ``submit(fn, job) -> concurrent.futures.Future`` and ``max_workers``.
+"""
+
+import multiprocessing
+import os
+from concurrent.futures import Future, ProcessPoolExecutor
+
+from swarmcomm.runs.sweep import watch_parent
+
+
+class LocalExecutor:
+    """A pool of ``workers`` processes (default: one per core), started fresh (spawn)."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.max_workers = workers or os.cpu_count() or 1
+        self._pool = ProcessPoolExecutor(
+            self.max_workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=watch_parent,
+        )
+
+    def submit(self, fn, job) -> Future:
+        return self._pool.submit(fn, job)
+
+    def shutdown(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor:
+    """Each cell a Ray task with one CPU, on an existing cluster or a local Ray.
+
+    On a cluster, point the sweep at a tracking server every node can reach
+    (``--tracking-uri http://HOST:5000``): the URI travels with every task.
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        import ray
+
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+        self._started_here = not ray.is_initialized()
+        if self._started_here:
+            if address:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            else:
+                ray.init(
+                    num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False
+                )
+        self._ray = ray
+        self._remote: dict = {}
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.max_workers = min(workers, cpus) if workers else cpus
+
+    def submit(self, fn, job) -> Future:
+        if fn not in self._remote:
+            self._remote[fn] = self._ray.remote(num_cpus=1, max_retries=0)(fn)
+        return self._remote[fn].remote(job).future()
+
+    def shutdown(self) -> None:
+        if self._started_here:
+            self._ray.shutdown()

@@ -1,0 +1,308 @@
+"""Resumable sweeps: every cell of a grid trained exactly once, recorded in MLflow.
+
+State lives only in the MLflow store, so a sweep can be killed at any moment and started again:
+
+- a cell whose run key has a FINISHED run is done and never trained again;
+- a RUNNING run whose heartbeat (a tag refreshed every iteration) is fresh belongs to a live
+  worker and is waited for; a stale one belongs to a dead worker and is resumed;
+- a FAILED or KILLED run is resumed from its last checkpoint (or restarted when it has none),
+  at most ``retries`` more times.
+
+Each cell run is a child of the sweep's own MLflow run. Workers: a local process pool, or Ray
+tasks (see `swarmcomm.runs.executors`).
+"""
+
+import contextlib
+import os
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mlflow.entities import Run
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.learn import TrainConfig
+from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.registry import Cell, Sweep, unique_cells
+from swarmcomm.runs.tracking import experiment_id, open_store
+
+SWEEP_EXPERIMENT = "sweeps"
+HEARTBEAT_TAG = "heartbeat"
+STALE_AFTER_S = 120.0  # a RUNNING run without a heartbeat for this long has lost its worker
+POLL_S = 2.0
+
+
+@dataclass
+class CellState:
+    """What the store says about one cell."""
+
+    status: str  # finished | running | failed | dead | pending
+    run_id: str | None = None
+    attempts: int = 0
+    iterations: int = 0
+    latest_return: float | None = None
+
+
+def cell_states(
+    client: MlflowClient, experiment: str, cells: list[Cell], now: float | None = None
+) -> dict[str, CellState]:
+    """The state of every cell, from the runs tagged with its run key."""
+    now = time.time() if now is None else now
+    by_key: dict[str, list[Run]] = {}
+    for run in _all_runs(client, experiment_id(client, experiment)):
+        key = run.data.tags.get("run_key")
+        if key:
+            by_key.setdefault(key, []).append(run)
+    return {cell.key: _state(by_key.get(cell.key, []), now) for cell in cells}
+
+
+def _all_runs(client: MlflowClient, exp_id: str) -> list[Run]:
+    runs, token = [], None
+    while True:
+        page = client.search_runs(
+            [exp_id], filter_string="tags.kind = 'cell'", max_results=1000, page_token=token
+        )
+        runs.extend(page)
+        token = page.token
+        if not token:
+            return runs
+
+
+def _state(runs: list[Run], now: float) -> CellState:
+    if not runs:
+        return CellState("pending")
+    finished = [r for r in runs if r.info.status == "FINISHED"]
+    run = finished[0] if finished else max(runs, key=lambda r: r.info.start_time)
+    status = {"FINISHED": "finished", "RUNNING": "running", "SCHEDULED": "running"}.get(
+        run.info.status, "failed"
+    )
+    if status == "running":
+        heartbeat = float(run.data.tags.get(HEARTBEAT_TAG, run.info.start_time / 1000))
+        if now - heartbeat > STALE_AFTER_S:
+            status = "dead"
+    return CellState(
+        status=status,
+        run_id=run.info.run_id,
+        attempts=int(run.data.tags.get("attempts", "1")),
+        iterations=int(run.data.tags.get("iteration", "0")),
+        latest_return=run.data.metrics.get("return_mean"),
+    )
+
+
+@dataclass(frozen=True)
+class CellJob:
+    """Everything a worker needs to train one cell (picklable, for processes and Ray)."""
+
+    config: dict
+    key: str
+    sweep: str
+    variant: str
+    tracking_uri: str
+    experiment: str
+    parent_run_id: str
+    resume_run_id: str | None
+    attempt: int
+
+
+# The run a worker process is training, so that its parent watchdog can mark it KILLED.
+CURRENT_RUN: dict[str, str] = {}
+
+
+def run_cell(job: CellJob) -> str:
+    """Train (or resume) one cell; returns its run id. Runs inside a worker."""
+
+    def heartbeat(recorder_tags: Callable[[dict], None]):
+        def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:
+            recorder_tags({HEARTBEAT_TAG: f"{time.time():.3f}", "iteration": str(iteration)})
+
+        return progress
+
+    client = open_store(job.tracking_uri)
+    CURRENT_RUN.update(tracking_uri=client.tracking_uri)
+    if job.resume_run_id:
+        CURRENT_RUN["run_id"] = job.resume_run_id
+        client.set_tag(job.resume_run_id, "attempts", str(job.attempt))
+        client.set_tag(job.resume_run_id, HEARTBEAT_TAG, f"{time.time():.3f}")
+        try:
+            return runs_train.resume(
+                job.resume_run_id,
+                job.tracking_uri,
+                progress=heartbeat(lambda t: _set_tags(client, job.resume_run_id, t)),
+            )
+        except ValueError as error:
+            if "no checkpoint" not in str(error):
+                raise
+            client.set_terminated(job.resume_run_id, "FAILED")  # nothing to resume: start over
+    tags = {
+        "kind": "cell",
+        "run_key": job.key,
+        "sweep": job.sweep,
+        "variant": job.variant,
+        "mlflow.parentRunId": job.parent_run_id,
+        "attempts": str(job.attempt),
+        HEARTBEAT_TAG: f"{time.time():.3f}",
+    }
+    holder: dict[str, str] = {}
+    return runs_train.train(
+        TrainConfig.from_dict(job.config),
+        job.tracking_uri,
+        job.experiment,
+        progress=heartbeat(lambda t: _set_tags(client, holder["run_id"], t)),
+        tags=tags,
+        on_start=lambda run_id: CURRENT_RUN.update(run_id=holder.setdefault("run_id", run_id)),
+    )
+
+
+def watch_parent(poll_s: float = 1.0) -> None:
+    """Worker initializer: exit when the sweep process dies, marking the current run KILLED.
+
+    Without it, pool workers of a killed sweep would block forever on their task queue; with
+    it, the next sweep sees a KILLED run at once and resumes it from its checkpoint.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        run_id = CURRENT_RUN.get("run_id")
+        if run_id:
+            # If this fails, the run is still found dead by its stale heartbeat.
+            with contextlib.suppress(Exception):
+                client = MlflowClient(tracking_uri=CURRENT_RUN["tracking_uri"])
+                client.set_terminated(run_id, "KILLED")
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="watch-parent").start()
+
+
+def _set_tags(client: MlflowClient, run_id: str, tags: dict[str, str]) -> None:
+    for key, value in tags.items():
+        client.set_tag(run_id, key, value)
+
+
+@dataclass
+class SweepReport:
+    counts: Counter
+    elapsed_s: float
+    eta_s: float | None
+
+
+def sweep_parent_run(client: MlflowClient, experiment: str, sweep: Sweep) -> str:
+    """The sweep's own MLflow run (reused across invocations)."""
+    exp_id = experiment_id(client, experiment)
+    found = client.search_runs(
+        [exp_id], filter_string=f"tags.kind = 'sweep' and tags.sweep = '{sweep.name}'"
+    )
+    if found:
+        run_id = found[0].info.run_id
+        client.update_run(run_id, status="RUNNING")
+        return run_id
+    run = client.create_run(
+        exp_id,
+        run_name=f"sweep-{sweep.name}",
+        tags={"kind": "sweep", "sweep": sweep.name, "description": sweep.description},
+    )
+    return run.info.run_id
+
+
+def run_sweep(
+    sweep: Sweep,
+    executor,
+    tracking_uri: str | None = None,
+    experiment: str = SWEEP_EXPERIMENT,
+    retries: int = 2,
+    report: Callable[[SweepReport], None] | None = None,
+) -> Counter:
+    """Drive every unique cell of ``sweep`` to FINISHED (or out of retries).
+
+    ``executor`` runs `run_cell` jobs: ``submit(job) -> future``, ``max_workers``.
+    Returns the final count of cell states.
+    """
+    client = open_store(tracking_uri)  # creates the store once, before any worker touches it
+    uri = client.tracking_uri
+    cells = unique_cells(sweep)
+    parent = sweep_parent_run(client, experiment, sweep)
+    futures: dict[str, object] = {}
+    gave_up: set[str] = set()
+    local_failures: Counter = Counter()  # failures before a run existed (e.g. a bad config)
+    start = time.time()
+    durations: list[float] = []
+    started_at: dict[str, float] = {}
+    while True:
+        states = cell_states(client, experiment, cells)
+        for key, future in list(futures.items()):
+            if future.done():
+                futures.pop(key)
+                durations.append(time.time() - started_at.pop(key))
+                if future.exception() is not None:
+                    local_failures[key] += 1
+                    if states[key].status == "pending" and local_failures[key] > retries:
+                        gave_up.add(key)
+        todo = [
+            c
+            for c in cells
+            if c.key not in futures
+            and c.key not in gave_up
+            and states[c.key].status in ("pending", "failed", "dead")
+        ]
+        for cell in todo:
+            state = states[cell.key]
+            if state.status != "pending" and state.attempts > retries:
+                gave_up.add(cell.key)
+                continue
+            if len(futures) >= executor.max_workers:
+                break
+            attempt = state.attempts + 1 if state.status != "pending" else 1
+            job = CellJob(
+                cell.config.to_dict(),
+                cell.key,
+                cell.sweep,
+                cell.variant,
+                uri,
+                experiment,
+                parent,
+                state.run_id if state.status != "pending" else None,
+                attempt,
+            )
+            futures[cell.key] = executor.submit(run_cell, job)
+            started_at[cell.key] = time.time()
+        counts = Counter(
+            _display_status(states[c.key].status, c.key in futures, c.key in gave_up) for c in cells
+        )
+        if report:
+            report(
+                SweepReport(
+                    counts, time.time() - start, _eta(counts, durations, executor.max_workers)
+                )
+            )
+        waiting = [c for c in cells if states[c.key].status == "running" and c.key not in futures]
+        if (
+            not futures
+            and not waiting
+            and all(states[c.key].status == "finished" or c.key in gave_up for c in cells)
+        ):
+            break
+        time.sleep(POLL_S)
+    final = Counter(
+        "finished" if s.status == "finished" else "failed"
+        for s in cell_states(client, experiment, cells).values()
+    )
+    client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
+    return final
+
+
+def _display_status(status: str, submitted: bool, gave_up: bool) -> str:
+    if submitted:
+        return "running"
+    if gave_up:
+        return "failed"
+    return {"dead": "pending", "failed": "pending"}.get(status, status)
+
+
+def _eta(counts: Counter, durations: list[float], workers: int) -> float | None:
+    if not durations:
+        return None
+    remaining = counts["pending"] + counts["running"]
+    return remaining * (sum(durations) / len(durations)) / max(1, workers)

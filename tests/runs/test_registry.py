@@ -1,0 +1,80 @@
+import subprocess
+import sys
+
+import pytest
+
+from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep, unique_cells
+
+
+def test_the_named_sweeps_exist():
+    assert {"edge-history", "edge-obs", "link-obs", "paper", "smoke"} <= set(list_sweeps())
+
+
+def test_paper_sweep_expansion():
+    counts = {
+        name: len(load_sweep(name).cells) for name in ("edge-history", "edge-obs", "link-obs")
+    }
+    assert counts == {"edge-history": 3 * 8, "edge-obs": 5 * 8, "link-obs": 4 * 8}
+    paper = load_sweep("paper")
+    assert len(paper.cells) == 96
+    assert len(unique_cells(paper)) == 88
+    assert paper.parts == ("edge-history", "edge-obs", "link-obs")
+    assert load_sweep("edge-history").variants() == ["h2", "h4", "h8"]
+    assert load_sweep("edge-obs").variants() == ["2d", "1d", "d", "b", "sensor"]
+    assert load_sweep("link-obs").variants() == ["sensor", "1d", "2d", "2dsp"]
+    assert "link-obs/2dsp" in paper.variants()
+
+
+def test_cells_shared_by_two_sweeps_have_the_same_key():
+    history = {(c.variant, c.seed): c.key for c in load_sweep("edge-history").cells}
+    obs = {(c.variant, c.seed): c.key for c in load_sweep("edge-obs").cells}
+    for seed in range(8):
+        assert history[("h2", seed)] == obs[("2d", seed)]
+    assert history[("h4", 0)] not in obs.values()
+    for name in ("edge-history", "edge-obs", "link-obs"):
+        keys = [c.key for c in load_sweep(name).cells]
+        assert len(set(keys)) == len(keys)
+
+
+def test_overrides_of_seeds_and_budget_change_the_cells():
+    smoke = load_sweep("edge-history", seeds=2, budget_name="smoke")
+    assert len(smoke.cells) == 6
+    assert all(c.config.iterations == 2 for c in smoke.cells)
+    assert smoke.cells[0].key != load_sweep("edge-history").cells[0].key
+
+
+BAD_FILES = [
+    ('colour = "red"\n[grid]\ntask = ["edge"]\n', "unknown field"),
+    ('[grid]\ntask = ["edge"]\nwheels = [3]\n', "grid.wheels"),
+    ('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n', "allowed: sensor"),
+    ('budget = "huge"\n[grid]\ntask = ["edge"]\n', "field 'budget'"),
+    ('seeds = 0\n[grid]\ntask = ["edge"]\n', "field 'seeds'"),
+    ('[grid]\ntask = "edge"\n', "grid.task"),
+    ('[grid]\ntask = ["edge"]\nhistory = [0]\n', "history"),
+    ("[grid\n", "not valid TOML"),
+    ('include = ["bad"]\n', "include cycle"),
+]
+
+
+@pytest.mark.parametrize(("text", "message"), BAD_FILES)
+def test_bad_experiment_files_name_the_file_and_field(tmp_path, monkeypatch, text, message):
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path))
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(ExperimentError, match=message) as error:
+        load_sweep("bad")
+    assert "bad.toml" in str(error.value)
+
+
+def test_bad_sweep_on_the_command_line_exits_2(tmp_path):
+    (tmp_path / "bad.toml").write_text('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n')
+    env = {"SWARMCOMM_EXPERIMENTS": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    for args in (
+        ["sweep", "bad", "--dry-run"],
+        ["sweep", "nope", "--dry-run"],
+        ["sweep", "smoke", "--workers", "0"],
+    ):
+        out = subprocess.run(
+            [sys.executable, "-m", "swarmcomm.cli", *args], capture_output=True, text=True, env=env
+        )
+        assert out.returncode == 2, (args, out.stderr)
+        assert "Traceback" not in out.stderr

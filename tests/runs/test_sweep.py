@@ -1,0 +1,140 @@
+"""Sweeps against a real MLflow sqlite store and real worker processes."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.registry import load_sweep, unique_cells
+from swarmcomm.runs.sweep import run_sweep
+
+SMOKE_FAST = """
+description = "two tiny cells"
+budget = "smoke"
+seeds = 2
+[grid]
+task = ["edge"]
+protocol = ["2d"]
+history = [2]
+"""
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path / "experiments"))
+    (tmp_path / "experiments").mkdir()
+    return tmp_path
+
+
+def client_for(store: Path) -> MlflowClient:
+    return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
+
+
+def cell_runs(client: MlflowClient) -> list:
+    experiment = client.get_experiment_by_name("sweeps")
+    return client.search_runs([experiment.experiment_id], filter_string="tags.kind = 'cell'")
+
+
+def finished_per_key(client: MlflowClient) -> Counter:
+    return Counter(r.data.tags["run_key"] for r in cell_runs(client) if r.info.status == "FINISHED")
+
+
+def test_sweep_trains_every_cell_once_and_a_rerun_trains_nothing(store):
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
+    sweep = load_sweep("tiny")
+    executor = LocalExecutor(2)
+    try:
+        assert run_sweep(sweep, executor)["finished"] == 2
+        client = client_for(store)
+        assert finished_per_key(client) == Counter({c.key: 1 for c in unique_cells(sweep)})
+        runs_before = len(cell_runs(client))
+        assert run_sweep(sweep, executor)["finished"] == 2
+        assert len(cell_runs(client)) == runs_before
+    finally:
+        executor.shutdown()
+    parents = [
+        r
+        for r in client.search_runs(
+            [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'sweep'"
+        )
+    ]
+    assert len(parents) == 1
+    assert all(
+        r.data.tags["mlflow.parentRunId"] == parents[0].info.run_id for r in cell_runs(client)
+    )
+
+
+def test_a_failing_cell_is_isolated_and_reported(store):
+    (store / "experiments" / "mixed.toml").write_text(
+        SMOKE_FAST.replace(
+            "history = [2]", "history = [2]\niterations = [6]\nvalue_lr = [0.001, 1e12]"
+        ).replace("seeds = 2", "seeds = 1")
+    )
+    executor = LocalExecutor(2)
+    try:
+        counts = run_sweep(load_sweep("mixed"), executor, retries=1)
+    finally:
+        executor.shutdown()
+    assert counts == Counter({"finished": 1, "failed": 1})
+    client = client_for(store)
+    failed = [r for r in cell_runs(client) if r.info.status == "FAILED"]
+    assert len(failed) == 1  # resumed in place by its one retry, and failed again
+    assert failed[0].data.tags["attempts"] == "2"
+    assert "non-finite" in failed[0].data.tags["failure_reason"]
+    artifacts = {a.path for a in client.list_artifacts(failed[0].info.run_id)}
+    assert "failure.json" in artifacts
+
+
+def test_sweep_resumes_after_kill_9(store):
+    (store / "experiments" / "four.toml").write_text(
+        SMOKE_FAST.replace('protocol = ["2d"]', 'protocol = ["2d", "sensor"]')
+    )
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    command = [
+        sys.executable,
+        "-m",
+        "swarmcomm.cli",
+        "sweep",
+        "four",
+        "--workers",
+        "2",
+        "--budget",
+        "smoke",
+    ]
+    first = subprocess.Popen(
+        command,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    db = store / "results" / "mlflow.db"
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill once at least one cell has started training
+        time.sleep(1)
+        if db.exists():
+            started = [r for r in cell_runs(client_for(store))] if _has_sweeps(store) else []
+            if started:
+                break
+    os.kill(first.pid, signal.SIGKILL)
+    first.wait()
+    second = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    assert second.returncode == 0, second.stderr[-2000:]
+    client = client_for(store)
+    keys = {c.key for c in unique_cells(load_sweep("four", budget_name="smoke"))}
+    assert finished_per_key(client) == Counter({key: 1 for key in keys})
+
+
+def _has_sweeps(store: Path) -> bool:
+    try:
+        return client_for(store).get_experiment_by_name("sweeps") is not None
+    except Exception:  # the store may be mid-creation
+        return False
