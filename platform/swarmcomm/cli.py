@@ -1,7 +1,9 @@
 """The ``platform`` command."""
 
 import argparse
+import os
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -224,6 +226,70 @@ def cmd_status(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from swarmcomm.runs import tune
+
+    study = tune.tune(
+        args.task,
+        args.protocol,
+        args.history,
+        args.trials,
+        args.storage,
+        args.workers,
+        args.study,
+        args.budget,
+        args.tracking_uri,
+    )
+    states = Counter(t.state.name for t in study.trials)
+    print(
+        f"study {study.study_name}: "
+        + ", ".join(f"{k.lower()} {v}" for k, v in sorted(states.items()))
+    )
+    completed = [t for t in study.trials if t.state.name == "COMPLETE"]
+    if completed:
+        print(
+            f"best trial {study.best_trial.number}: return {study.best_value:.1f} "
+            f"{study.best_trial.params}"
+        )
+        if args.export:
+            path = tune.export_best(
+                study, Path(args.export), args.task, args.protocol, args.history, args.budget
+            )
+            print(f"wrote {path}")
+    elif args.export:
+        raise ValueError("no completed trial yet: nothing to export")
+    return 0
+
+
+def cmd_ui(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from swarmcomm.runs.tracking import open_store
+
+    uri = open_store(args.tracking_uri).tracking_uri  # creates the local store when missing
+    command = [
+        sys.executable,
+        "-m",
+        "mlflow",
+        "ui",
+        "--backend-store-uri",
+        uri,
+        "--host",
+        args.host,
+        "--port",
+        str(args.port),
+        "--workers",
+        "1",
+    ]
+    # A browser of runs needs no background job workers.
+    env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
+    print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    try:
+        return subprocess.call(command, env=env)
+    except KeyboardInterrupt:
+        return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
 
@@ -298,6 +364,29 @@ def build_parser() -> argparse.ArgumentParser:
     status.add_argument("--tracking-uri")
     status.add_argument("--experiment", default="sweeps")
     status.set_defaults(func=cmd_status)
+
+    tune = sub.add_parser("tune", help="Optuna over the TRPO hyperparameters")
+    tune.add_argument("task", choices=sorted(TASKS))
+    tune.add_argument("--protocol", required=True, choices=list(PROTOCOLS))
+    tune.add_argument("--history", type=int, default=2)
+    tune.add_argument("--trials", type=int, default=20)
+    tune.add_argument(
+        "--storage", help="Optuna storage URL or journal file (default: results/optuna-journal.log)"
+    )
+    tune.add_argument("--workers", type=int, default=1)
+    tune.add_argument("--study", help="study name (default: TASK-PROTOCOL-hH-BUDGET)")
+    tune.add_argument("--budget", choices=["smoke", "quick", "paper"], default="quick")
+    tune.add_argument(
+        "--export", metavar="FILE", help="write the best parameters as an experiment file"
+    )
+    tune.add_argument("--tracking-uri")
+    tune.set_defaults(func=cmd_tune)
+
+    ui = sub.add_parser("ui", help="the MLflow UI on the results store")
+    ui.add_argument("--port", type=int, default=5000)
+    ui.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback only)")
+    ui.add_argument("--tracking-uri")
+    ui.set_defaults(func=cmd_ui)
 
     evaluate = sub.add_parser("evaluate", help="run a trained policy on other swarm sizes")
     evaluate.add_argument("run_id")

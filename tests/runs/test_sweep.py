@@ -138,3 +138,20 @@ def _has_sweeps(store: Path) -> bool:
         return client_for(store).get_experiment_by_name("sweeps") is not None
     except Exception:  # the store may be mid-creation
         return False
+
+
+def test_smoke_sweep_on_a_real_local_ray(store, monkeypatch):
+    ray = pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
+    from swarmcomm.runs.executors import RayExecutor
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        executor = RayExecutor(workers=2)
+        assert executor.max_workers == 2
+        counts = run_sweep(load_sweep("tiny"), executor)
+    finally:
+        ray.shutdown()
+    assert counts == Counter({"finished": 2})
+    assert len(finished_per_key(client_for(store))) == 2

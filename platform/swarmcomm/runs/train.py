@@ -15,6 +15,10 @@ from swarmcomm.runs.tracking import (
 Progress = Callable[[int, int, dict[str, float]], None]
 
 
+class StopTraining(Exception):
+    """Raised by a progress callback to end a run early on purpose (e.g. a pruned trial)."""
+
+
 def run_name(config: TrainConfig) -> str:
     return f"{config.task}-{config.protocol}-h{config.history}-s{config.seed}"
 
@@ -85,6 +89,10 @@ def _drive(
             if last or trainer.iteration % config.checkpoint_every == 0:
                 recorder.log_checkpoint({**trainer.state_dict(), "curve": curve}, trainer.iteration)
         recorder.log_csv(curve, "curve.csv")
+    except StopTraining as error:
+        recorder.set_tags({"stop_reason": str(error)})
+        recorder.finish("KILLED")
+        raise
     except BaseException as error:
         reason = f"{type(error).__name__}: {error}"
         recorder.set_tags({"failure_reason": reason[:5000]})

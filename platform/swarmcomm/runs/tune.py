@@ -1,0 +1,177 @@
+"""Optuna over the TRPO hyperparameters, with median pruning on intermediate returns.
+
+Each trial is one training run recorded in MLflow as a child of the study's own run. The study
+lives in an Optuna storage (default: a journal file under results/, safe for several local
+worker processes; or any RDB URL such as ``postgresql://...`` for a cluster), so a study with the
+same name resumes where it stopped.
+"""
+
+import multiprocessing
+from pathlib import Path
+
+import optuna
+from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+from swarmcomm.learn import TrainConfig, budget
+from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.paths import results_dir
+from swarmcomm.runs.tracking import experiment_id, open_store
+
+TUNE_EXPERIMENT = "tuning"
+SAMPLER_SEED = 0  # one seed for every worker, so samplers that need it agree
+
+
+def default_storage() -> str:
+    return str(results_dir() / "optuna-journal.log")
+
+
+def open_storage(storage: str | None):
+    """An Optuna storage: an RDB URL as is, otherwise a journal file path."""
+    target = storage or default_storage()
+    if "://" in target:
+        return target
+    Path(target).parent.mkdir(parents=True, exist_ok=True)
+    return JournalStorage(JournalFileBackend(target))
+
+
+def suggest(trial: optuna.Trial) -> dict:
+    """The search space: TRPO step size, discounting, value learning rate, batch, widths."""
+    episodes = trial.suggest_categorical("episodes_per_iter", [8, 16, 32])
+    return {
+        "max_kl": trial.suggest_float("max_kl", 1e-3, 5e-2, log=True),
+        "gamma": trial.suggest_float("gamma", 0.95, 0.999),
+        "gae_lambda": trial.suggest_float("gae_lambda", 0.9, 1.0),
+        "value_lr": trial.suggest_float("value_lr", 1e-4, 1e-2, log=True),
+        "episodes_per_iter": episodes,
+        "n_envs": min(episodes, 16),
+        "pair_hidden": trial.suggest_categorical("pair_hidden", [64, 128, 256]),
+        "head_hidden": trial.suggest_categorical("head_hidden", [32, 64, 128]),
+    }
+
+
+class Pruned(runs_train.StopTraining):
+    """Raised from the progress callback to stop a trial that the pruner gave up on."""
+
+
+def _objective(base: dict, tracking_uri: str, study_name: str, parent_run_id: str):
+    def objective(trial: optuna.Trial) -> float:
+        config = TrainConfig().with_overrides(**{**base, **suggest(trial)})
+        returns: list[float] = []
+
+        def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:
+            returns.append(metrics["return_mean"])
+            trial.report(metrics["return_mean"], iteration)
+            if trial.should_prune():
+                raise Pruned(f"pruned at iteration {iteration}")
+
+        tags = {
+            "kind": "trial",
+            "study": study_name,
+            "trial": str(trial.number),
+            "mlflow.parentRunId": parent_run_id,
+        }
+        try:
+            runs_train.train(config, tracking_uri, TUNE_EXPERIMENT, progress, tags)
+        except Pruned:
+            raise optuna.TrialPruned() from None
+        tail = returns[-3:]
+        return sum(tail) / len(tail)
+
+    return objective
+
+
+def _study_parent_run(client, study_name: str) -> str:
+    exp = experiment_id(client, TUNE_EXPERIMENT)
+    found = client.search_runs(
+        [exp], filter_string=f"tags.kind = 'study' and tags.study = '{study_name}'"
+    )
+    if found:
+        return found[0].info.run_id
+    return client.create_run(
+        exp, run_name=f"study-{study_name}", tags={"kind": "study", "study": study_name}
+    ).info.run_id
+
+
+def _work(
+    storage: str | None, study_name: str, trials: int, base: dict, tracking_uri: str, parent: str
+) -> None:
+    study = optuna.load_study(
+        study_name=study_name,
+        storage=open_storage(storage),
+        sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
+        pruner=_pruner(),
+    )
+    study.optimize(
+        _objective(base, tracking_uri, study_name, parent),
+        n_trials=trials,
+        catch=(FloatingPointError,),
+    )
+
+
+def _pruner() -> optuna.pruners.BasePruner:
+    return optuna.pruners.MedianPruner(n_startup_trials=2, n_warmup_steps=1)
+
+
+def tune(
+    task: str,
+    protocol: str,
+    history: int,
+    trials: int,
+    storage: str | None = None,
+    workers: int = 1,
+    study_name: str | None = None,
+    budget_name: str = "quick",
+    tracking_uri: str | None = None,
+) -> optuna.Study:
+    """Run ``trials`` more trials of the study (created or resumed), over ``workers`` processes."""
+    base = {**budget(budget_name), "task": task, "protocol": protocol, "history": history}
+    TrainConfig().with_overrides(**base)  # validate before anything starts
+    name = study_name or f"{task}-{protocol}-h{history}-{budget_name}"
+    client = open_store(tracking_uri)  # creates the MLflow store once, before the workers
+    parent = _study_parent_run(client, name)
+    optuna.create_study(
+        study_name=name,
+        storage=open_storage(storage),
+        direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
+        pruner=_pruner(),
+        load_if_exists=True,
+    )
+    shares = [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
+    args = [(storage, name, share, base, client.tracking_uri, parent) for share in shares if share]
+    if len(args) == 1:
+        _work(*args[0])
+    else:
+        context = multiprocessing.get_context("spawn")
+        processes = [context.Process(target=_work, args=a) for a in args]
+        for process in processes:
+            process.start()
+        for process in processes:
+            process.join()
+    client.set_terminated(parent, "FINISHED")
+    return optuna.load_study(study_name=name, storage=open_storage(storage))
+
+
+def export_best(
+    study: optuna.Study, path: Path, task: str, protocol: str, history: int, budget_name: str
+) -> Path:
+    """Write the best trial's parameters as an experiment file (a one-cell grid)."""
+    params = suggest(optuna.trial.FixedTrial(study.best_trial.params))
+    lines = [
+        f"# Best parameters of Optuna study {study.study_name!r} "
+        f"(trial {study.best_trial.number}, value {study.best_value:.1f}).",
+        f'description = "{task}/{protocol}/history {history} with tuned TRPO hyperparameters"',
+        f'budget = "{budget_name}"',
+        "seeds = 8",
+        "",
+        "[grid]",
+        f'task = ["{task}"]',
+        f'protocol = ["{protocol}"]',
+        f"history = [{history}]",
+        "",
+        "[overrides]",
+        *[f"{key} = {value!r}" for key, value in params.items()],
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -1,0 +1,49 @@
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_platform_ui_serves_the_store_on_loopback(tmp_path):
+    port = free_port()
+    env = {
+        "SWARMCOMM_RESULTS": str(tmp_path / "results"),
+        "MLFLOW_DISABLE_TELEMETRY": "true",
+        "PATH": "/usr/bin:/bin",
+    }
+    server = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "ui", "--port", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.time() + 90
+        status = None
+        while time.time() < deadline and status != 200:
+            time.sleep(1)
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=5) as r:
+                    status = r.status
+            except OSError:
+                assert server.poll() is None, server.stderr.read().decode()[-2000:]
+        assert status == 200
+        assert (tmp_path / "results" / "mlflow.db").exists()
+    finally:
+        os.killpg(server.pid, signal.SIGINT)  # what Ctrl-C sends to the whole process group
+        server.wait(timeout=30)
+        time.sleep(2)
+        leftovers = subprocess.run(["pgrep", "-f", f"--port {port}"], capture_output=True)
+        if leftovers.stdout.strip():
+            os.killpg(server.pid, signal.SIGKILL)
+        assert not leftovers.stdout.strip(), "the UI left processes behind"
