@@ -25,7 +25,8 @@ LAST_CHECKPOINT = "last.pt"
 
 
 def default_tracking_uri() -> str:
-    return f"sqlite:///{(results_dir() / 'mlflow.db').resolve()}"
+    """The local sqlite store; a generous busy timeout lets many workers write at once."""
+    return f"sqlite:///{(results_dir() / 'mlflow.db').resolve()}?timeout=60"
 
 
 def open_store(tracking_uri: str | None = None) -> MlflowClient:
@@ -33,7 +34,8 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     uri = tracking_uri or default_tracking_uri()
     if uri.startswith("sqlite:///"):
-        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+        path = uri.removeprefix("sqlite:///").split("?")[0]
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
     return MlflowClient(tracking_uri=uri)
 
 
