@@ -155,3 +155,29 @@ def test_smoke_sweep_on_a_real_local_ray(store, monkeypatch):
         ray.shutdown()
     assert counts == Counter({"finished": 2})
     assert len(finished_per_key(client_for(store))) == 2
+
+
+def test_sweep_survives_kill_9_of_a_worker(store):
+    (store / "experiments" / "four.toml").write_text(
+        SMOKE_FAST.replace('protocol = ["2d"]', 'protocol = ["2d", "sensor"]')
+    )
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    command = [sys.executable, "-m", "swarmcomm.cli", "sweep", "four", "--workers", "2"]
+    sweep = subprocess.Popen(
+        command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    victim = None
+    deadline = time.time() + 120
+    while victim is None and time.time() < deadline:
+        time.sleep(0.5)
+        if _has_sweeps(store) and cell_runs(client_for(store)):
+            workers = subprocess.run(
+                ["pgrep", "-P", str(sweep.pid), "-f", "spawn_main"], capture_output=True, text=True
+            ).stdout.split()
+            victim = int(workers[0]) if workers else None
+    assert victim is not None, "no worker process found"
+    os.kill(victim, signal.SIGKILL)
+    _, stderr = sweep.communicate(timeout=600)
+    assert sweep.returncode == 0, stderr[-2000:]
+    keys = {c.key for c in unique_cells(load_sweep("four"))}
+    assert finished_per_key(client_for(store)) == Counter({key: 1 for key in keys})

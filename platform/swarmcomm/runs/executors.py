@@ -6,6 +6,7 @@ An executor offers ``submit(fn, job) -> concurrent.futures.Future`` and ``max_wo
 import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 from swarmcomm.runs.sweep import watch_parent
 
@@ -15,14 +16,22 @@ class LocalExecutor:
 
     def __init__(self, workers: int | None = None) -> None:
         self.max_workers = workers or os.cpu_count() or 1
-        self._pool = ProcessPoolExecutor(
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
             self.max_workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=watch_parent,
         )
 
     def submit(self, fn, job) -> Future:
-        return self._pool.submit(fn, job)
+        try:
+            return self._pool.submit(fn, job)
+        except BrokenProcessPool:  # a worker was killed: the pool is gone, start a new one
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+            return self._pool.submit(fn, job)
 
     def shutdown(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

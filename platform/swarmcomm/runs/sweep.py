@@ -238,6 +238,12 @@ def run_sweep(
                 durations.append(time.time() - started_at.pop(key))
                 if future.exception() is not None:
                     local_failures[key] += 1
+                    state = states[key]
+                    if state.status == "running" and state.run_id:
+                        # Its worker died without a word (killed, or its pool broke): no one
+                        # trains this run any more, so it can be resumed right away.
+                        client.set_terminated(state.run_id, "KILLED")
+                        state.status = "failed"
                     if states[key].status == "pending" and local_failures[key] > retries:
                         gave_up.add(key)
         todo = [
