@@ -1,0 +1,26 @@
+"""Analysis: sweep runs and curves from MLflow into pandas, statistics, the paper's claims."""
+
+from swarmcomm.analysis.claims import Claim, check_claims
+from swarmcomm.analysis.load import CURVE_METRICS, metric_histories, sweep_runs
+from swarmcomm.analysis.stats import (
+    bootstrap_ci,
+    compare,
+    final_performance,
+    final_values,
+    iqm,
+    learning_curves,
+)
+
+__all__ = [
+    "CURVE_METRICS",
+    "Claim",
+    "bootstrap_ci",
+    "check_claims",
+    "compare",
+    "final_performance",
+    "final_values",
+    "iqm",
+    "learning_curves",
+    "metric_histories",
+    "sweep_runs",
+]

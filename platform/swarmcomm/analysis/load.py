@@ -1,0 +1,117 @@
+"""Runs and metric histories of a sweep from MLflow, into pandas.
+
+One search for the sweep's runs and one query for all their metric points (a single SQL query
+on a local sqlite store; one history request per run and metric on a tracking server).
+"""
+
+import pandas as pd
+import sqlalchemy
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.runs.registry import Sweep
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+
+RUN_COLUMNS = ["part", "variant", "seed", "key", "run_id", "status", "iteration", "return_mean"]
+CURVE_METRICS = (
+    "return_mean",
+    "return_std",
+    "env_steps",
+    "edges",
+    "too_close",
+    "linked",
+    "link_quality",
+)
+
+
+def sweep_runs(
+    client: MlflowClient, sweep: Sweep, experiment: str = SWEEP_EXPERIMENT
+) -> pd.DataFrame:
+    """One row per cell of the sweep (shared cells appear in each part they belong to).
+
+    Columns: part (the sweep file the cell comes from), variant, seed, key, run_id (None while
+    pending), status (FINISHED, RUNNING, FAILED, KILLED or PENDING), iteration, return_mean.
+    """
+    exp = client.get_experiment_by_name(experiment)
+    runs = []
+    if exp is not None:
+        token = None
+        while True:
+            page = client.search_runs(
+                [exp.experiment_id], "tags.kind = 'cell'", max_results=1000, page_token=token
+            )
+            runs.extend(page)
+            token = page.token
+            if not token:
+                break
+    by_key: dict[str, object] = {}
+    for run in sorted(runs, key=lambda r: r.info.start_time):
+        key = run.data.tags.get("run_key")
+        if key and (key not in by_key or by_key[key].info.status != "FINISHED"):
+            by_key[key] = run
+    rows = []
+    for cell in sweep.cells:
+        run = by_key.get(cell.key)
+        rows.append(
+            {
+                "part": cell.sweep,
+                "variant": cell.variant,
+                "seed": cell.seed,
+                "key": cell.key,
+                "run_id": run.info.run_id if run else None,
+                "status": run.info.status if run else "PENDING",
+                "iteration": int(run.data.tags.get("iteration", 0)) if run else 0,
+                "return_mean": run.data.metrics.get("return_mean") if run else None,
+            }
+        )
+    return pd.DataFrame(rows, columns=RUN_COLUMNS)
+
+
+def metric_histories(
+    client: MlflowClient, run_ids: list[str], metrics: tuple[str, ...] = CURVE_METRICS
+) -> pd.DataFrame:
+    """Long table of metric points: run_id, metric, step, value (latest value per step)."""
+    run_ids = [r for r in run_ids if r]
+    if not run_ids:
+        return pd.DataFrame(columns=["run_id", "metric", "step", "value"])
+    uri = client.tracking_uri
+    if uri.startswith("sqlite:"):
+        frame = _sqlite_histories(uri, run_ids, metrics)
+    else:
+        frame = pd.DataFrame(
+            [
+                {
+                    "run_id": run_id,
+                    "metric": m.key,
+                    "step": m.step,
+                    "value": m.value,
+                    "timestamp": m.timestamp,
+                }
+                for run_id in run_ids
+                for key in metrics
+                for m in client.get_metric_history(run_id, key)
+            ],
+            columns=["run_id", "metric", "step", "value", "timestamp"],
+        )
+    frame = frame.sort_values("timestamp").drop_duplicates(
+        ["run_id", "metric", "step"], keep="last"
+    )
+    return (
+        frame.drop(columns="timestamp")
+        .sort_values(["run_id", "metric", "step"])
+        .reset_index(drop=True)
+    )
+
+
+def _sqlite_histories(uri: str, run_ids: list[str], metrics: tuple[str, ...]) -> pd.DataFrame:
+    engine = sqlalchemy.create_engine(uri.split("?")[0])
+    query = sqlalchemy.text(
+        "SELECT run_uuid AS run_id, key AS metric, step, value, timestamp FROM metrics "
+        "WHERE run_uuid IN :runs AND key IN :keys"
+    ).bindparams(
+        sqlalchemy.bindparam("runs", expanding=True), sqlalchemy.bindparam("keys", expanding=True)
+    )
+    try:
+        with engine.connect() as connection:
+            return pd.read_sql(query, connection, params={"runs": run_ids, "keys": list(metrics)})
+    finally:
+        engine.dispose()

@@ -1,0 +1,115 @@
+"""Learning curves over seeds, final performance, IQM with bootstrap CIs, pairwise comparisons.
+
+Standard deviations are over seeds with ``ddof=0`` (a single seed has std 0).
+"""
+
+import numpy as np
+import pandas as pd
+from scipy.stats import trim_mean
+
+GROUP = ["part", "variant"]
+
+
+def learning_curves(
+    runs: pd.DataFrame,
+    histories: pd.DataFrame,
+    metric: str = "return_mean",
+    x: str = "iteration",
+    smoothing: int = 1,
+) -> pd.DataFrame:
+    """Mean and std over seeds per variant and x.
+
+    Args:
+        runs: `sweep_runs` rows; histories: `metric_histories` rows.
+        x: ``"iteration"`` or ``"env_steps"``.
+        smoothing: moving-average window over iterations, applied to each run first.
+    Returns:
+        columns part, variant, x, mean, std, seeds.
+    """
+    points = _per_run(runs, histories, metric)
+    if points.empty:
+        return pd.DataFrame(columns=[*GROUP, x, "mean", "std", "seeds"])
+    if smoothing > 1:
+        points["value"] = points.groupby("run_id")["value"].transform(
+            lambda v: v.rolling(smoothing, min_periods=1).mean()
+        )
+    if x == "env_steps":
+        steps = histories[histories.metric == "env_steps"][["run_id", "step", "value"]]
+        points = points.merge(steps.rename(columns={"value": "env_steps"}), on=["run_id", "step"])
+    else:
+        points = points.rename(columns={"step": "iteration"})
+    curves = (
+        points.groupby([*GROUP, x])["value"]
+        .agg(mean="mean", std=lambda v: v.std(ddof=0), seeds="count")
+        .reset_index()
+    )
+    return curves
+
+
+def _per_run(runs: pd.DataFrame, histories: pd.DataFrame, metric: str) -> pd.DataFrame:
+    values = histories[histories.metric == metric][["run_id", "step", "value"]]
+    return runs[[*GROUP, "seed", "run_id"]].dropna(subset=["run_id"]).merge(values, on="run_id")
+
+
+def final_values(
+    runs: pd.DataFrame, histories: pd.DataFrame, metric: str = "return_mean", last: int = 10
+) -> pd.DataFrame:
+    """Per run: the metric averaged over its last ``last`` iterations (a ``value`` column)."""
+    points = _per_run(runs, histories, metric).sort_values("step")
+    tail = points.groupby("run_id").tail(last)
+    return tail.groupby([*GROUP, "seed", "run_id"], as_index=False)["value"].mean()
+
+
+def iqm(values) -> float:
+    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end)."""
+    values = np.asarray(values, dtype=float)
+    return float(trim_mean(values, 0.25)) if len(values) else float("nan")
+
+
+def bootstrap_ci(
+    values, statistic=np.mean, n_boot: int = 2000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic`` over ``values``."""
+    values = np.asarray(values, dtype=float)
+    if len(values) == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    samples = rng.choice(values, size=(n_boot, len(values)), replace=True)
+    stats = np.array([statistic(s) for s in samples])
+    alpha = (1 - level) / 2
+    return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
+
+
+def final_performance(finals: pd.DataFrame) -> pd.DataFrame:
+    """Per variant: seeds, mean, std, IQM and its bootstrap 95 % CI of the final values."""
+    rows = []
+    for (part, variant), group in finals.groupby(GROUP, sort=False):
+        v = group["value"].to_numpy()
+        low, high = bootstrap_ci(v, iqm)
+        rows.append(
+            {
+                "part": part,
+                "variant": variant,
+                "seeds": len(v),
+                "mean": v.mean(),
+                "std": v.std(ddof=0),
+                "iqm": iqm(v),
+                "iqm_ci_low": low,
+                "iqm_ci_high": high,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def compare(a, b, n_boot: int = 2000, seed: int = 0) -> dict[str, float]:
+    """Difference of means ``a - b`` with a bootstrap 95 % CI, and P(a > b) over all pairs."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    rng = np.random.default_rng(seed)
+    diffs = rng.choice(a, (n_boot, len(a))).mean(1) - rng.choice(b, (n_boot, len(b))).mean(1)
+    wins = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
+    return {
+        "difference": float(a.mean() - b.mean()),
+        "ci_low": float(np.quantile(diffs, 0.025)),
+        "ci_high": float(np.quantile(diffs, 0.975)),
+        "p_better": float(wins),
+    }
