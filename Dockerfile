@@ -16,7 +16,8 @@ RUN pip install --index-url "$TORCH_INDEX_URL" "torch>=2.2"
 COPY pyproject.toml README.md ./
 COPY platform ./platform
 COPY experiments ./experiments
-RUN pip install ".[cluster]"
+COPY dashboards ./dashboards
+RUN pip install -e ".[cluster]"
 
 VOLUME /results
 WORKDIR /results

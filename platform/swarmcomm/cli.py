@@ -290,6 +290,78 @@ def cmd_ui(args: argparse.Namespace) -> int:
         return 0
 
 
+DASHBOARD_APP = Path(__file__).resolve().parents[2] / "dashboards" / "app.py"
+
+
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from swarmcomm.runs.tracking import open_store
+
+    uri = args.tracking_uri or open_store().tracking_uri
+    command = [
+        sys.executable,
+        "-m",
+        "streamlit",
+        "run",
+        str(DASHBOARD_APP),
+        "--server.address",
+        args.host,
+        "--server.port",
+        str(args.port),
+        "--server.headless",
+        "true",
+        "--browser.gatherUsageStats",
+        "false",
+        "--",
+        "--tracking-uri",
+        uri,
+    ]
+    print(f"dashboard on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    try:
+        return subprocess.call(command)
+    except KeyboardInterrupt:
+        return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from swarmcomm.analysis import (
+        final_performance,
+        final_values,
+        learning_curves,
+        metric_histories,
+        sweep_runs,
+    )
+    from swarmcomm.analysis.figures import save_panels
+    from swarmcomm.runs.registry import load_sweep
+    from swarmcomm.runs.tracking import open_store
+
+    sweep = load_sweep(args.sweep, args.seeds, args.budget)
+    client = open_store(args.tracking_uri)
+    runs = sweep_runs(client, sweep)
+    histories = metric_histories(client, list(runs["run_id"].dropna()))
+    curves = learning_curves(runs, histories, x=args.x)
+    if curves.empty:
+        raise ValueError(
+            f"sweep {args.sweep!r} has no recorded runs yet: run "
+            f"`platform sweep {args.sweep}` first"
+        )
+    out = Path(args.out) if args.out else results_dir() / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fmt in args.format:
+        if fmt == "csv":
+            curves.to_csv(out / f"{sweep.name}-curves.csv", index=False)
+            finals = final_performance(final_values(runs, histories))
+            finals.to_csv(out / f"{sweep.name}-final.csv", index=False)
+            written += [out / f"{sweep.name}-curves.csv", out / f"{sweep.name}-final.csv"]
+        else:
+            written.append(save_panels(curves, out / f"{sweep.name}.{fmt}", args.x))
+    for path in written:
+        print(path)
+    return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
 
@@ -387,6 +459,24 @@ def build_parser() -> argparse.ArgumentParser:
     ui.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback only)")
     ui.add_argument("--tracking-uri")
     ui.set_defaults(func=cmd_ui)
+
+    dashboard = sub.add_parser("dashboard", help="the Streamlit results dashboard")
+    dashboard.add_argument("--port", type=int, default=8501)
+    dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
+    dashboard.add_argument("--tracking-uri")
+    dashboard.set_defaults(func=cmd_dashboard)
+
+    export = sub.add_parser("export", help="paper-style figures and aggregated curves of a sweep")
+    export.add_argument("sweep")
+    export.add_argument(
+        "--format", nargs="+", choices=["png", "svg", "csv"], default=["png", "csv"]
+    )
+    export.add_argument("--x", choices=["iteration", "env_steps"], default="iteration")
+    export.add_argument("--out", help="folder (default: results/figures)")
+    export.add_argument("--seeds", type=int)
+    export.add_argument("--budget", choices=["smoke", "quick", "paper"])
+    export.add_argument("--tracking-uri")
+    export.set_defaults(func=cmd_export)
 
     evaluate = sub.add_parser("evaluate", help="run a trained policy on other swarm sizes")
     evaluate.add_argument("run_id")

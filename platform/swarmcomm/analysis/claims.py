@@ -29,8 +29,16 @@ def _values(finals: pd.DataFrame, part: str, variant: str):
     return rows["value"].to_numpy()
 
 
+def _missing(a, b) -> tuple[str, str] | None:
+    if len(a) == 0 or len(b) == 0:
+        return INCONCLUSIVE, "no finished runs to compare"
+    return None
+
+
 def _better(a, b) -> tuple[str, str]:
     """Is a better than b?"""
+    if missing := _missing(a, b):
+        return missing
     c = compare(a, b)
     text = (
         f"diff {c['difference']:.1f} [{c['ci_low']:.1f}, {c['ci_high']:.1f}], "
@@ -45,6 +53,8 @@ def _better(a, b) -> tuple[str, str]:
 
 def _as_good(a, b) -> tuple[str, str]:
     """Is a at least as good as b, up to the margin?"""
+    if missing := _missing(a, b):
+        return missing
     c = compare(a, b)
     margin = MARGIN * abs(b.mean())
     text = (

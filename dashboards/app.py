@@ -1,0 +1,318 @@
+"""The swarmcomm results dashboard (Streamlit). Reads MLflow only through swarmcomm.analysis.
+
+platform dashboard [--port 8501] [--tracking-uri URI]
+"""
+
+import argparse
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import streamlit as st
+import torch
+
+from swarmcomm.analysis import (
+    check_claims,
+    final_performance,
+    final_values,
+    learning_curves,
+    metric_histories,
+    sweep_runs,
+)
+from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
+from swarmcomm.env import SwarmEnv
+from swarmcomm.learn import load_policy
+from swarmcomm.render import write_gif
+from swarmcomm.runs.registry import ExperimentError, experiments_dir, list_sweeps, load_sweep
+from swarmcomm.runs.tracking import default_tracking_uri, load_checkpoint, open_store
+
+PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
+RUN_METRICS = [
+    "return_mean",
+    "kl",
+    "entropy",
+    "value_loss",
+    "explained_variance",
+    "agent_steps_per_s",
+    "line_search_steps",
+    "surrogate_gain",
+]
+
+
+def tracking_uri() -> str:
+    """``--tracking-uri`` after ``--``, else ``$SWARMCOMM_TRACKING_URI``, else results/."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--tracking-uri", default=os.environ.get("SWARMCOMM_TRACKING_URI"))
+    args, _ = parser.parse_known_args()
+    return args.tracking_uri or default_tracking_uri()
+
+
+@st.cache_resource
+def client(uri: str):
+    return open_store(uri)
+
+
+def load(uri: str, sweep_name: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The sweep's runs and all their curve metrics (cached for 30 s)."""
+    return _load(uri, str(experiments_dir().resolve()), sweep_name)
+
+
+@st.cache_data(ttl=30, show_spinner="Loading runs from MLflow ...")
+def _load(uri: str, experiments: str, sweep_name: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    # ``experiments`` (the experiment-file folder) is part of the cache key only.
+    sweep = load_sweep(sweep_name)
+    runs = sweep_runs(client(uri), sweep)
+    histories = metric_histories(
+        client(uri),
+        list(runs["run_id"].dropna()),
+        ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality"),
+    )
+    return runs, histories
+
+
+def pick_sweep(key: str) -> str | None:
+    names = list_sweeps()
+    if not names:
+        st.info("No experiment files found in experiments/.")
+        return None
+    default = names.index("paper") if "paper" in names else 0
+    return st.selectbox("Sweep", names, index=default, key=key)
+
+
+def no_runs_message(sweep_name: str) -> None:
+    st.info(
+        f"No runs recorded for sweep **{sweep_name}** yet. Start it with "
+        f"`platform sweep {sweep_name}` (or try `platform sweep smoke`)."
+    )
+
+
+def page_sweeps(uri: str) -> None:
+    st.header("Sweeps")
+    rows = []
+    for name in list_sweeps():
+        try:
+            runs, _ = load(uri, name)
+        except ExperimentError as error:
+            rows.append({"sweep": name, "error": str(error)})
+            continue
+        counts = runs["status"].value_counts()
+        rows.append(
+            {
+                "sweep": name,
+                "cells": len(runs),
+                "unique": runs["key"].nunique(),
+                **{
+                    s.lower(): int(counts.get(s, 0))
+                    for s in ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
+                },
+            }
+        )
+    st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
+
+
+def page_curves(uri: str) -> None:
+    st.header("Learning curves")
+    name = pick_sweep("curves_sweep")
+    if name is None:
+        return
+    runs, histories = load(uri, name)
+    if runs["run_id"].isna().all():
+        no_runs_message(name)
+        return
+    c1, c2, c3 = st.columns(3)
+    x = c1.radio("x axis", ["iteration", "env_steps"], horizontal=True)
+    metric = c2.selectbox("metric", ["return_mean", "edges", "too_close", "linked", "link_quality"])
+    smoothing = c3.slider("smoothing (iterations)", 1, 25, 1)
+    curves = learning_curves(runs, histories, metric, x, smoothing)
+    if curves.empty:
+        st.info(f"No `{metric}` recorded for these runs.")
+        return
+    parts = list(dict.fromkeys(curves["part"]))
+    columns = st.columns(len(parts))
+    for column, part in zip(columns, parts, strict=True):
+        figure = curve_figure(
+            curves[curves.part == part], x, PANEL_TITLES.get(part, part), metric.replace("_", " ")
+        )
+        column.plotly_chart(figure, width="stretch", key=f"curve-{part}")
+
+
+def page_comparison(uri: str) -> None:
+    st.header("Comparison")
+    name = pick_sweep("comparison_sweep")
+    if name is None:
+        return
+    runs, histories = load(uri, name)
+    finals = final_values(runs, histories)
+    if finals.empty:
+        no_runs_message(name)
+        return
+    last = st.slider("final performance: mean of the last iterations", 1, 50, 10)
+    finals = final_values(runs, histories, last=last)
+    st.subheader("Final performance (average return)")
+    st.dataframe(final_performance(finals).round(2), hide_index=True, width="stretch")
+    st.subheader("The paper's claims")
+    claims = check_claims(
+        finals,
+        final_values(runs, histories, "edges", last),
+        final_values(runs, histories, "linked", last),
+    )
+    if not claims:
+        st.info("This sweep has none of the paper's panels (edge-history, edge-obs, link-obs).")
+        return
+    for claim in claims:
+        mark = {"supported": "✅", "not supported": "❌"}.get(claim.verdict, "❔")
+        st.markdown(
+            f"{mark} **{claim.panel}: {claim.statement}** — {claim.verdict}  \n"
+            f"<small>{claim.evidence}</small>",
+            unsafe_allow_html=True,
+        )
+
+
+def _finished_runs(uri: str, key: str) -> pd.DataFrame | None:
+    name = pick_sweep(key)
+    if name is None:
+        return None
+    runs, _ = load(uri, name)
+    runs = runs.dropna(subset=["run_id"]).drop_duplicates("run_id")
+    if runs.empty:
+        no_runs_message(name)
+        return None
+    return runs
+
+
+def _run_label(row) -> str:
+    return f"{row.part}/{row.variant} seed {row.seed} ({row.status.lower()}) {row.run_id[:8]}"
+
+
+def page_run(uri: str) -> None:
+    st.header("Run")
+    runs = _finished_runs(uri, "run_sweep")
+    if runs is None:
+        return
+    labels = {_run_label(r): r.run_id for r in runs.itertuples()}
+    run_id = labels[st.selectbox("Run", list(labels))]
+    run = client(uri).get_run(run_id)
+    left, right = st.columns([1, 2])
+    left.subheader("Config")
+    left.dataframe(
+        pd.DataFrame(sorted(run.data.params.items()), columns=["param", "value"]),
+        hide_index=True,
+        height=420,
+    )
+    history = metric_histories(client(uri), [run_id], tuple(RUN_METRICS))
+    right.subheader("Metrics")
+    if history.empty:
+        right.info("No metrics yet.")
+    else:
+        wide = history.pivot_table(index="step", columns="metric", values="value")
+        for metric in [m for m in RUN_METRICS if m in wide]:
+            right.caption(metric)
+            right.line_chart(wide[metric], height=160)
+    evaluation = _artifact_json(uri, run_id, "evaluation.json")
+    st.subheader("Evaluation across swarm sizes")
+    if evaluation:
+        st.dataframe(pd.DataFrame(evaluation["rows"]), hide_index=True)
+    else:
+        st.info(f"Not evaluated yet: `platform evaluate {run_id} --agents 5,10,20,40`.")
+
+
+def _artifact_json(uri: str, run_id: str, name: str) -> dict | None:
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            path = client(uri).download_artifacts(run_id, name, tmp)
+        except Exception:  # noqa: BLE001 - a missing artifact is an ordinary state here
+            return None
+        return json.loads(Path(path).read_text())
+
+
+@st.cache_data(show_spinner="Playing an episode ...")
+def replay(uri: str, run_id: str, seed: int, every: int) -> tuple[bytes, list[float]]:
+    """One episode of the run's final policy (mean actions): GIF bytes and reward per step."""
+    config, policy = load_policy(load_checkpoint(client(uri), run_id))
+    env = SwarmEnv(config.env_config(n_envs=1, seed=seed))
+    obs = env.reset()
+    frames, rewards = [env.render(size=360)], []
+    for step in range(config.episode_steps):
+        with torch.no_grad():
+            action = policy.mean_action(torch.from_numpy(obs)).numpy()
+        obs, reward, _, _ = env.step(action)
+        rewards.append(float(reward[0]))
+        if (step + 1) % every == 0 and step + 1 < config.episode_steps:
+            frames.append(env.render(size=360))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_gif(frames, Path(tmp) / "episode.gif", fps=10)
+        return path.read_bytes(), rewards
+
+
+def page_replay(uri: str) -> None:
+    st.header("Replay")
+    runs = _finished_runs(uri, "replay_sweep")
+    if runs is None:
+        return
+    labels = {_run_label(r): r.run_id for r in runs.itertuples()}
+    run_id = labels[st.selectbox("Run", list(labels), key="replay_run")]
+    c1, c2 = st.columns(2)
+    seed = c1.number_input("episode seed", 0, 10_000, 0)
+    every = c2.slider("render every k-th step", 1, 20, 5)
+    try:
+        gif, rewards = replay(uri, run_id, int(seed), every)
+    except ValueError as error:
+        st.info(f"Nothing to replay yet: {error}")
+        return
+    left, right = st.columns(2)
+    left.image(gif, caption="the trained policy (mean actions)")
+    right.caption(f"reward per step (return {np.sum(rewards):.1f})")
+    right.line_chart(pd.Series(rewards, name="reward"), height=300)
+
+
+def page_export(uri: str) -> None:
+    st.header("Export")
+    name = pick_sweep("export_sweep")
+    if name is None:
+        return
+    runs, histories = load(uri, name)
+    curves = learning_curves(runs, histories)
+    if curves.empty:
+        no_runs_message(name)
+        return
+    st.download_button(
+        "aggregated curves (CSV)",
+        curves.to_csv(index=False),
+        file_name=f"{name}-curves.csv",
+        mime="text/csv",
+    )
+    for suffix, mime in (("png", "image/png"), ("svg", "image/svg+xml")):
+        with tempfile.TemporaryDirectory() as tmp:
+            data = save_panels(curves, Path(tmp) / f"{name}.{suffix}").read_bytes()
+        st.download_button(
+            f"learning curves ({suffix.upper()})", data, file_name=f"{name}.{suffix}", mime=mime
+        )
+    finals = final_performance(final_values(runs, histories))
+    buffer = io.StringIO()
+    finals.to_csv(buffer, index=False)
+    st.download_button(
+        "final performance (CSV)", buffer.getvalue(), file_name=f"{name}-final.csv", mime="text/csv"
+    )
+
+
+def main() -> None:
+    st.set_page_config(page_title="swarmcomm", layout="wide")
+    st.sidebar.title("swarmcomm")
+    page = st.sidebar.radio("Page", PAGES, key="page")
+    uri = tracking_uri()
+    st.sidebar.caption(f"store: {client(uri).tracking_uri}")
+    {
+        "Sweeps": page_sweeps,
+        "Learning curves": page_curves,
+        "Comparison": page_comparison,
+        "Run": page_run,
+        "Replay": page_replay,
+        "Export": page_export,
+    }[page](uri)
+
+
+main()

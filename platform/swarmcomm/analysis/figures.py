@@ -1,0 +1,110 @@
+"""Learning-curve figures: plotly for the dashboard, matplotlib for exported PNG/SVG files."""
+
+from pathlib import Path
+
+import pandas as pd
+import plotly.graph_objects as go
+
+PALETTE = [
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#ff7f0e",
+    "#8c564b",
+    "#17becf",
+    "#e377c2",
+    "#7f7f7f",
+]
+PANEL_TITLES = {
+    "edge-history": "edge task: history length (2d)",
+    "edge-obs": "edge task: observation models (history 2)",
+    "link-obs": "link task: observation models (history 2)",
+}
+
+
+def curve_figure(
+    curves: pd.DataFrame, x: str = "iteration", title: str = "", y_label: str = "average return"
+) -> go.Figure:
+    """One line per variant with a filled mean +/- 1 std band; seeds counted in the legend."""
+    figure = go.Figure()
+    for index, (variant, group) in enumerate(curves.groupby("variant", sort=False)):
+        color = PALETTE[index % len(PALETTE)]
+        group = group.sort_values(x)
+        seeds = int(group["seeds"].max())
+        upper, lower = group["mean"] + group["std"], group["mean"] - group["std"]
+        figure.add_trace(
+            go.Scatter(
+                x=pd.concat([group[x], group[x][::-1]]),
+                y=pd.concat([upper, lower[::-1]]),
+                fill="toself",
+                fillcolor=_rgba(color, 0.2),
+                line={"width": 0},
+                hoverinfo="skip",
+                showlegend=False,
+                name=f"{variant} band",
+            )
+        )
+        figure.add_trace(
+            go.Scatter(
+                x=group[x],
+                y=group["mean"],
+                mode="lines",
+                line={"color": color, "width": 2},
+                name=f"{variant} (n={seeds})",
+            )
+        )
+    figure.update_layout(
+        title=title,
+        xaxis_title=x.replace("_", " "),
+        yaxis_title=y_label,
+        margin={"l": 40, "r": 10, "t": 40, "b": 40},
+        height=380,
+        legend={"orientation": "h", "y": -0.25},
+    )
+    return figure
+
+
+def _rgba(hex_color: str, alpha: float) -> str:
+    r, g, b = (int(hex_color[i : i + 2], 16) for i in (1, 3, 5))
+    return f"rgba({r},{g},{b},{alpha})"
+
+
+def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
+    """The sweep's panels side by side (mean +/- 1 std) as PNG or SVG, by the file suffix."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    parts = list(dict.fromkeys(curves["part"]))
+    fig, axes = plt.subplots(1, len(parts), figsize=(5 * len(parts), 3.8), squeeze=False)
+    for ax, part in zip(axes[0], parts, strict=True):
+        panel = curves[curves.part == part]
+        for index, (variant, group) in enumerate(panel.groupby("variant", sort=False)):
+            group = group.sort_values(x)
+            color = PALETTE[index % len(PALETTE)]
+            ax.plot(
+                group[x],
+                group["mean"],
+                color=color,
+                label=f"{variant} (n={int(group['seeds'].max())})",
+            )
+            ax.fill_between(
+                group[x],
+                group["mean"] - group["std"],
+                group["mean"] + group["std"],
+                color=color,
+                alpha=0.2,
+                linewidth=0,
+            )
+        ax.set_title(PANEL_TITLES.get(part, part), fontsize=10)
+        ax.set_xlabel(x.replace("_", " "))
+        ax.set_ylabel("average return")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,97 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from swarmcomm.analysis import (
+    bootstrap_ci,
+    check_claims,
+    compare,
+    final_performance,
+    final_values,
+    iqm,
+    learning_curves,
+)
+
+
+def toy_store():
+    """Two variants x two seeds, three iterations each."""
+    runs = pd.DataFrame(
+        {
+            "part": "p",
+            "variant": ["a", "a", "b", "b"],
+            "seed": [0, 1, 0, 1],
+            "run_id": ["r0", "r1", "r2", "r3"],
+        }
+    )
+    values = {"r0": [1, 2, 3], "r1": [3, 4, 5], "r2": [0, 0, 0], "r3": [2, 2, 4]}
+    histories = pd.DataFrame(
+        [
+            {"run_id": r, "metric": "return_mean", "step": i + 1, "value": float(v)}
+            for r, vs in values.items()
+            for i, v in enumerate(vs)
+        ]
+        + [
+            {"run_id": r, "metric": "env_steps", "step": i + 1, "value": 100.0 * (i + 1)}
+            for r in values
+            for i in range(3)
+        ]
+    )
+    return runs, histories
+
+
+def test_curves_are_mean_and_std_over_seeds():
+    runs, histories = toy_store()
+    curves = learning_curves(runs, histories)
+    a = curves[curves.variant == "a"].set_index("iteration")
+    assert list(a["mean"]) == [2.0, 3.0, 4.0]
+    assert list(a["std"]) == [1.0, 1.0, 1.0]  # population std of (1, 3), (2, 4), (3, 5)
+    assert list(a["seeds"]) == [2, 2, 2]
+    by_steps = learning_curves(runs, histories, x="env_steps")
+    assert list(by_steps[by_steps.variant == "b"]["env_steps"]) == [100.0, 200.0, 300.0]
+    smooth = learning_curves(runs, histories, smoothing=2).set_index(["variant", "iteration"])
+    assert smooth.loc[("a", 2), "mean"] == pytest.approx(((1 + 2) / 2 + (3 + 4) / 2) / 2)
+
+
+def test_iqm_and_bootstrap_against_hand_computed_values():
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 100]) == pytest.approx(np.mean([3, 4, 5, 6]))
+    assert iqm([2.0, 2.0]) == 2.0
+    low, high = bootstrap_ci([5.0, 5.0, 5.0])
+    assert low == high == 5.0
+    low, high = bootstrap_ci(np.arange(100.0), n_boot=4000)
+    assert low < 49.5 < high and high - low < 20
+
+
+def test_final_values_and_performance():
+    runs, histories = toy_store()
+    finals = final_values(runs, histories, last=2)
+    assert dict(zip(finals.run_id, finals.value, strict=True)) == {
+        "r0": 2.5,
+        "r1": 4.5,
+        "r2": 0.0,
+        "r3": 3.0,
+    }
+    table = final_performance(finals).set_index("variant")
+    assert table.loc["a", "mean"] == 3.5 and table.loc["a", "std"] == 1.0
+    assert table.loc["a", "seeds"] == 2
+
+
+def test_compare_and_claims():
+    c = compare([10.0, 11.0, 12.0], [1.0, 2.0, 3.0])
+    assert c["difference"] == 9.0 and c["ci_low"] > 0 and c["p_better"] == 1.0
+    finals = pd.DataFrame(
+        [
+            {"part": "link-obs", "variant": v, "seed": s, "run_id": f"{v}{s}", "value": x}
+            for v, base in (("sensor", 0.0), ("1d", 20.0), ("2d", 10.0), ("2dsp", 100.0))
+            for s, x in enumerate(base + np.array([0.0, 1.0, 2.0]))
+        ]
+    )
+    linked = finals.assign(value=finals.value / 200)
+    verdicts = {c.statement: c.verdict for c in check_claims(finals, linked=linked)}
+    assert verdicts["1d beats 2d"] == "supported"
+    assert verdicts["2dsp beats 1d and 2d"] == "supported"
+    assert (
+        verdicts["without shortest paths the swarm struggles to link (linked < 50 % of steps)"]
+        == "supported"
+    )
+    missing = check_claims(finals[finals.variant != "2d"])
+    assert {c.verdict for c in missing if "2d" in c.statement} == {"inconclusive"}

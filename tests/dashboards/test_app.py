@@ -1,0 +1,123 @@
+"""Every dashboard page through streamlit.testing, on a store filled by a real smoke sweep."""
+
+from pathlib import Path
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.registry import load_sweep
+from swarmcomm.runs.sweep import run_sweep
+
+APP = str(Path(__file__).resolve().parents[2] / "dashboards" / "app.py")
+PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
+
+
+@pytest.fixture(scope="module")
+def filled_store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("store")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
+    executor = LocalExecutor(2)
+    try:
+        run_sweep(load_sweep("smoke"), executor)
+    finally:
+        executor.shutdown()
+    yield root
+    mp.undo()
+
+
+def open_page(page: str, sweep: str | None = "smoke") -> AppTest:
+    at = AppTest.from_file(APP, default_timeout=180)
+    at.run()
+    at.sidebar.radio(key="page").set_value(page).run()
+    if sweep and at.selectbox:
+        at.selectbox[0].set_value(sweep).run()
+    assert not at.exception, [e.message for e in at.exception]
+    return at
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    at = open_page(page, None if page == "Sweeps" else "smoke")
+    if page == "Sweeps":
+        table = at.dataframe[0].value
+        smoke = table[table.sweep == "smoke"].iloc[0]
+        assert smoke["finished"] == 4
+    if page == "Learning curves":
+        charts = at.get("plotly_chart")
+        assert len(charts) == 1
+        assert "(n=2)" in charts[0].proto.spec
+    if page == "Comparison":
+        final = at.dataframe[0].value
+        assert set(final["variant"]) == {"2d", "sensor"} and (final["seeds"] == 2).all()
+    if page == "Run":
+        assert at.dataframe[0].value.shape[0] > 20  # the config
+    if page == "Replay":
+        assert at.get("imgs") or at.get("image")
+    if page == "Export":
+        assert len(at.get("download_button")) == 4
+
+
+def test_the_paper_panels_and_claims_appear_on_a_paper_shaped_sweep(
+    filled_store, monkeypatch, tmp_path
+):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    experiments = tmp_path / "experiments"
+    experiments.mkdir()
+    (experiments / "edge-obs.toml").write_text(
+        'budget = "smoke"\nseeds = 2\n[grid]\ntask = ["edge"]\nprotocol = ["2d", "sensor"]\n'
+        "history = [2]\n"
+    )
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
+    at = open_page("Comparison", "edge-obs")
+    text = " ".join(m.value for m in at.markdown)
+    assert "every protocol forms some edges" in text
+
+
+def test_an_empty_store_shows_friendly_messages(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    for page in PAGES:
+        at = open_page(page, None if page == "Sweeps" else "smoke")
+        if page != "Sweeps":
+            assert any("No runs recorded" in i.value for i in at.info), page
+
+
+def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    at = open_page("Run")
+    run_id = next(r for r in load_sweep_run_ids())
+    runs_train.evaluate_run(run_id, [3, 6], episodes=1)
+    label = next(o for o in at.selectbox[1].options if run_id[:8] in o)
+    at.selectbox[1].set_value(label).run()
+    assert not at.exception
+    tables = [t.value for t in at.dataframe]
+    assert any("agents" in t.columns and list(t["agents"]) == [3, 6] for t in tables)
+
+
+def load_sweep_run_ids() -> list[str]:
+    from swarmcomm.analysis import sweep_runs
+    from swarmcomm.runs.tracking import open_store
+
+    return list(sweep_runs(open_store(), load_sweep("smoke"))["run_id"])
+
+
+def test_platform_export_writes_figures_and_tables(filled_store, monkeypatch, tmp_path, capsys):
+    from swarmcomm.cli import main
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    assert main(["export", "smoke", "--format", "png", "svg", "csv", "--out", str(tmp_path)]) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert names == {"smoke.png", "smoke.svg", "smoke-curves.csv", "smoke-final.csv"}
+    assert (tmp_path / "smoke.png").read_bytes()[:4] == b"\x89PNG"
+    assert "<svg" in (tmp_path / "smoke.svg").read_text()[:500]
+
+
+def test_export_of_a_sweep_without_runs_exits_2(tmp_path, monkeypatch, capsys):
+    from swarmcomm.cli import main
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    assert main(["export", "edge-history", "--out", str(tmp_path)]) == 2
+    assert "no recorded runs" in capsys.readouterr().err
