@@ -79,7 +79,8 @@ def pick_sweep(key: str) -> str | None:
     if not names:
         st.info("No experiment files found in experiments/.")
         return None
-    default = names.index("paper") if "paper" in names else 0
+    wanted = st.query_params.get("sweep", "paper")  # e.g. ?page=Learning+curves&sweep=smoke
+    default = names.index(wanted) if wanted in names else 0
     return st.selectbox("Sweep", names, index=default, key=key)
 
 
@@ -302,7 +303,10 @@ def page_export(uri: str) -> None:
 def main() -> None:
     st.set_page_config(page_title="swarmcomm", layout="wide")
     st.sidebar.title("swarmcomm")
-    page = st.sidebar.radio("Page", PAGES, key="page")
+    wanted = st.query_params.get("page", PAGES[0])
+    page = st.sidebar.radio(
+        "Page", PAGES, index=PAGES.index(wanted) if wanted in PAGES else 0, key="page"
+    )
     uri = tracking_uri()
     st.sidebar.caption(f"store: {client(uri).tracking_uri}")
     {

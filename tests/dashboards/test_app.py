@@ -6,26 +6,10 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from swarmcomm.runs import train as runs_train
-from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep
-from swarmcomm.runs.sweep import run_sweep
 
 APP = str(Path(__file__).resolve().parents[2] / "dashboards" / "app.py")
 PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
-
-
-@pytest.fixture(scope="module")
-def filled_store(tmp_path_factory):
-    root = tmp_path_factory.mktemp("store")
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
-    executor = LocalExecutor(2)
-    try:
-        run_sweep(load_sweep("smoke"), executor)
-    finally:
-        executor.shutdown()
-    yield root
-    mp.undo()
 
 
 def open_page(page: str, sweep: str | None = "smoke") -> AppTest:

@@ -1,0 +1,20 @@
+import pytest
+
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.registry import load_sweep
+from swarmcomm.runs.sweep import run_sweep
+
+
+@pytest.fixture(scope="session")
+def filled_store(tmp_path_factory):
+    """A results store filled by a real smoke sweep (4 cells, 2 workers)."""
+    root = tmp_path_factory.mktemp("store")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
+    executor = LocalExecutor(2)
+    try:
+        run_sweep(load_sweep("smoke"), executor)
+    finally:
+        executor.shutdown()
+    mp.undo()
+    return root
