@@ -28,7 +28,13 @@ from swarmcomm.env import SwarmEnv
 from swarmcomm.learn import load_policy
 from swarmcomm.render import write_gif
 from swarmcomm.runs.registry import ExperimentError, experiments_dir, list_sweeps, load_sweep
-from swarmcomm.runs.tracking import default_tracking_uri, load_checkpoint, open_store
+from swarmcomm.runs.tracking import (
+    CHECKPOINT_DIR,
+    LAST_CHECKPOINT,
+    default_tracking_uri,
+    load_checkpoint,
+    open_store,
+)
 
 PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
 RUN_METRICS = [
@@ -230,10 +236,22 @@ def _artifact_json(uri: str, run_id: str, name: str) -> dict | None:
         return json.loads(Path(path).read_text())
 
 
+def checkpoints(uri: str, run_id: str) -> list[str]:
+    """The run's checkpoint files, newest first (``last.pt`` on top)."""
+    try:
+        files = client(uri).list_artifacts(run_id, CHECKPOINT_DIR)
+    except Exception:  # noqa: BLE001 - no artifacts yet
+        return []
+    names = sorted((Path(f.path).name for f in files), reverse=True)
+    return sorted(names, key=lambda n: n != LAST_CHECKPOINT)
+
+
 @st.cache_data(show_spinner="Playing an episode ...")
-def replay(uri: str, run_id: str, seed: int, every: int) -> tuple[bytes, list[float]]:
-    """One episode of the run's final policy (mean actions): GIF bytes and reward per step."""
-    config, policy = load_policy(load_checkpoint(client(uri), run_id))
+def replay(
+    uri: str, run_id: str, checkpoint: str, seed: int, every: int
+) -> tuple[bytes, list[float]]:
+    """One episode of a checkpoint's policy (mean actions): GIF bytes and reward per step."""
+    config, policy = load_policy(load_checkpoint(client(uri), run_id, checkpoint))
     env = SwarmEnv(config.env_config(n_envs=1, seed=seed))
     obs = env.reset()
     frames, rewards = [env.render(size=360)], []
@@ -256,13 +274,18 @@ def page_replay(uri: str) -> None:
         return
     labels = {_run_label(r): r.run_id for r in runs.itertuples()}
     run_id = labels[st.selectbox("Run", list(labels), key="replay_run")]
-    c1, c2 = st.columns(2)
-    seed = c1.number_input("episode seed", 0, 10_000, 0)
-    every = c2.slider("render every k-th step", 1, 20, 5)
+    names = checkpoints(uri, run_id)
+    if not names:
+        st.info("This run has no checkpoint yet.")
+        return
+    c1, c2, c3 = st.columns(3)
+    checkpoint = c1.selectbox("checkpoint", names)
+    seed = c2.number_input("episode seed", 0, 10_000, 0)
+    every = c3.slider("render every k-th step", 1, 20, 5)
     try:
-        gif, rewards = replay(uri, run_id, int(seed), every)
+        gif, rewards = replay(uri, run_id, checkpoint, int(seed), every)
     except ValueError as error:
-        st.info(f"Nothing to replay yet: {error}")
+        st.info(f"Nothing to replay: {error}")
         return
     left, right = st.columns(2)
     left.image(gif, caption="the trained policy (mean actions)")

@@ -41,6 +41,8 @@ def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
         assert at.dataframe[0].value.shape[0] > 20  # the config
     if page == "Replay":
         assert at.get("imgs") or at.get("image")
+        assert at.selectbox[2].options[0] == "last.pt"  # checkpoints, newest first
+        assert "iter_00001.pt" in at.selectbox[2].options
     if page == "Export":
         assert len(at.get("download_button")) == 4
 
