@@ -90,6 +90,18 @@ def pick_sweep(key: str) -> str | None:
     return st.selectbox("Sweep", names, index=default, key=key)
 
 
+def chosen_sweep(uri: str, key: str) -> tuple[str, pd.DataFrame, pd.DataFrame] | None:
+    """The sweep picked on this page with its runs and histories, or None (and a message)."""
+    name = pick_sweep(key)
+    if name is None:
+        return None
+    runs, histories = load(uri, name)
+    if runs["run_id"].isna().all():
+        no_runs_message(name)
+        return None
+    return name, runs, histories
+
+
 def no_runs_message(sweep_name: str) -> None:
     st.info(
         f"No runs recorded for sweep **{sweep_name}** yet. Start it with "
@@ -123,13 +135,10 @@ def page_sweeps(uri: str) -> None:
 
 def page_curves(uri: str) -> None:
     st.header("Learning curves")
-    name = pick_sweep("curves_sweep")
-    if name is None:
+    chosen = chosen_sweep(uri, "curves_sweep")
+    if chosen is None:
         return
-    runs, histories = load(uri, name)
-    if runs["run_id"].isna().all():
-        no_runs_message(name)
-        return
+    _, runs, histories = chosen
     c1, c2, c3 = st.columns(3)
     x = c1.radio("x axis", ["iteration", "env_steps"], horizontal=True)
     metric = c2.selectbox("metric", ["return_mean", "edges", "too_close", "linked", "link_quality"])
@@ -149,14 +158,10 @@ def page_curves(uri: str) -> None:
 
 def page_comparison(uri: str) -> None:
     st.header("Comparison")
-    name = pick_sweep("comparison_sweep")
-    if name is None:
+    chosen = chosen_sweep(uri, "comparison_sweep")
+    if chosen is None:
         return
-    runs, histories = load(uri, name)
-    finals = final_values(runs, histories)
-    if finals.empty:
-        no_runs_message(name)
-        return
+    _, runs, histories = chosen
     last = st.slider("final performance: mean of the last iterations", 1, 50, 10)
     finals = final_values(runs, histories, last=last)
     st.subheader("Final performance (average return)")
@@ -180,15 +185,10 @@ def page_comparison(uri: str) -> None:
 
 
 def _finished_runs(uri: str, key: str) -> pd.DataFrame | None:
-    name = pick_sweep(key)
-    if name is None:
+    chosen = chosen_sweep(uri, key)
+    if chosen is None:
         return None
-    runs, _ = load(uri, name)
-    runs = runs.dropna(subset=["run_id"]).drop_duplicates("run_id")
-    if runs.empty:
-        no_runs_message(name)
-        return None
-    return runs
+    return chosen[1].dropna(subset=["run_id"]).drop_duplicates("run_id")
 
 
 def _run_label(row) -> str:
@@ -295,14 +295,11 @@ def page_replay(uri: str) -> None:
 
 def page_export(uri: str) -> None:
     st.header("Export")
-    name = pick_sweep("export_sweep")
-    if name is None:
+    chosen = chosen_sweep(uri, "export_sweep")
+    if chosen is None:
         return
-    runs, histories = load(uri, name)
+    name, runs, histories = chosen
     curves = learning_curves(runs, histories)
-    if curves.empty:
-        no_runs_message(name)
-        return
     st.download_button(
         "aggregated curves (CSV)",
         curves.to_csv(index=False),

@@ -1,5 +1,7 @@
 """Shared test helpers."""
 
+import socket
+
 import numpy as np
 import torch
 
@@ -28,3 +30,10 @@ def windows_from_pairs(pairs: torch.Tensor, history: int) -> torch.Tensor:
             if source >= 0:
                 windows[t, ..., j, :] = pairs[source]
     return windows
+
+
+def free_port() -> int:
+    """A TCP port on the loopback interface that nothing listens on."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
