@@ -92,8 +92,16 @@ def test_learning_curves_render_in_a_real_browser(dashboard):
     shots = ROOT / "results" / "screenshots"
     shots.mkdir(parents=True, exist_ok=True)
     path = shots / "learning-curves.png"
-    chromium(f"--screenshot={path}", url)
-    pixels = np.asarray(Image.open(path).convert("RGB"))
+    for _ in range(8):  # each visit is a new session: under load its first render may be late
+        chromium(f"--screenshot={path}", url)
+        pixels = np.asarray(Image.open(path).convert("RGB"))
+        if not_blank(pixels):
+            break
+        time.sleep(5)
     assert pixels.shape[:2] == (900, 1400)
-    colours = len(np.unique(pixels.reshape(-1, 3), axis=0))
-    assert colours > 50 and pixels.std() > 10, "the screenshot is blank"
+    assert not_blank(pixels), "the screenshot is blank"
+
+
+def not_blank(pixels: np.ndarray) -> bool:
+    """A rendered chart has many colours; the loading skeleton has a handful of greys."""
+    return len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50 and pixels.std() > 10

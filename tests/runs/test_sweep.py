@@ -13,7 +13,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep, unique_cells
-from swarmcomm.runs.sweep import run_sweep
+from swarmcomm.runs.sweep import run_sweep, schedule
 
 SMOKE_FAST = """
 description = "two tiny cells"
@@ -70,6 +70,15 @@ def test_sweep_trains_every_cell_once_and_a_rerun_trains_nothing(store):
     assert all(
         r.data.tags["mlflow.parentRunId"] == parents[0].info.run_id for r in cell_runs(client)
     )
+
+
+def test_cells_are_scheduled_seed_major(store):
+    """A sweep cut short holds equal seeds of every variant: all seed-0 cells run first."""
+    (store / "experiments" / "grid.toml").write_text(
+        SMOKE_FAST.replace('seeds = 2', 'seeds = 3').replace('["2d"]', '["2d", "1d", "sensor"]')
+    )
+    order = [(c.seed, c.variant) for c in schedule(unique_cells(load_sweep("grid")))]
+    assert order == [(seed, v) for seed in range(3) for v in ("2d", "1d", "sensor")]
 
 
 def test_a_failing_cell_is_isolated_and_reported(store):

@@ -222,7 +222,7 @@ def run_sweep(
     """
     client = open_store(tracking_uri)  # creates the store once, before any worker touches it
     uri = client.tracking_uri
-    cells = unique_cells(sweep)
+    cells = schedule(unique_cells(sweep))
     parent = sweep_parent_run(client, experiment, sweep)
     futures: dict[str, object] = {}
     gave_up: set[str] = set()
@@ -297,6 +297,15 @@ def run_sweep(
     )
     client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
     return final
+
+
+def schedule(cells: list[Cell]) -> list[Cell]:
+    """Seed-major order: every variant's seed 0, then every variant's seed 1, and so on.
+
+    A sweep stopped part-way then holds the same number of seeds of every variant, which is
+    what a comparison between variants needs.
+    """
+    return sorted(cells, key=lambda cell: cell.seed)  # stable: variants keep the file's order
 
 
 def _display_status(status: str, submitted: bool, gave_up: bool) -> str:
