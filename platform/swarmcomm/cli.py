@@ -117,14 +117,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from swarmcomm.runs import train as runs_train
 
-    try:
-        agents = [int(a) for a in args.agents.split(",") if a.strip()]
-    except ValueError:
-        raise ValueError(
-            f"--agents must be comma-separated integers, got {args.agents!r}"
-        ) from None
-    if not agents or min(agents) < 1:
-        raise ValueError(f"--agents must list swarm sizes >= 1, got {args.agents!r}")
+    agents = parse_agents(args.agents)
     rows = runs_train.evaluate_run(args.run_id, agents, args.episodes, args.tracking_uri)
     names = list(rows[0])
     print("  ".join(f"{n:>12s}" for n in names))
@@ -132,6 +125,43 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(
             "  ".join(f"{row[n]:12.3f}" if n != "agents" else f"{int(row[n]):12d}" for n in names)
         )
+    return 0
+
+
+def parse_agents(text: str) -> list[int]:
+    """``"5,10,20"`` -> ``[5, 10, 20]``; swarm sizes must be >= 1."""
+    try:
+        agents = [int(a) for a in text.split(",") if a.strip()]
+    except ValueError:
+        raise ValueError(f"--agents must be comma-separated integers, got {text!r}") from None
+    if not agents or min(agents) < 1:
+        raise ValueError(f"--agents must list swarm sizes >= 1, got {text!r}")
+    return agents
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from swarmcomm.reproduce import Options, reproduce
+    from swarmcomm.runs.registry import load_sweep, unique_cells
+
+    options = Options(
+        budget=args.budget,
+        seeds=args.seeds,
+        workers=args.workers,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        sizes=parse_agents(args.agents),
+        episodes=args.episodes,
+        report=Path(args.report),
+        figures=Path(args.figures) if args.figures else None,
+        tracking_uri=args.tracking_uri,
+        experiment=args.experiment,
+        retries=args.retries,
+        train=not args.no_train,
+    )
+    total = len(unique_cells(load_sweep("paper", args.seeds, args.budget)))
+    with make_sweep_display(total) as show:
+        path = reproduce(options, show, log=show.progress.console.print)
+    print(path)
     return 0
 
 
@@ -346,7 +376,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             f"sweep {args.sweep!r} has no recorded runs yet: run "
             f"`platform sweep {args.sweep}` first"
         )
-    out = Path(args.out) if args.out else results_dir() / "figures"
+    out = Path(args.out) if args.out else results_dir() / "exports"
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for fmt in args.format:
@@ -472,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--format", nargs="+", choices=["png", "svg", "csv"], default=["png", "csv"]
     )
     export.add_argument("--x", choices=["iteration", "env_steps"], default="iteration")
-    export.add_argument("--out", help="folder (default: results/figures)")
+    export.add_argument("--out", help="folder (default: results/exports)")
     export.add_argument("--seeds", type=int)
     export.add_argument("--budget", choices=["smoke", "quick", "paper"])
     export.add_argument("--tracking-uri")
@@ -484,6 +514,26 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=int, default=10)
     evaluate.add_argument("--tracking-uri")
     evaluate.set_defaults(func=cmd_evaluate)
+
+    reproduce = sub.add_parser(
+        "reproduce", help="the paper's grid: sweeps, swarm-size evaluations, figures, report"
+    )
+    reproduce.add_argument("--budget", choices=["smoke", "quick", "paper"], default="quick")
+    reproduce.add_argument("--seeds", type=int, default=8, help="seeds per variant")
+    reproduce.add_argument("--workers", type=int, help="parallel cells (default: cores)")
+    reproduce.add_argument("--backend", choices=["local", "ray"], default="local")
+    reproduce.add_argument("--ray-address")
+    reproduce.add_argument("--agents", default="5,10,20,40", help="swarm sizes to evaluate")
+    reproduce.add_argument("--episodes", type=int, default=10, help="episodes per swarm size")
+    reproduce.add_argument("--report", default="REPRODUCTION.md", help="the report to rewrite")
+    reproduce.add_argument("--figures", help="folder (default: results/figures)")
+    reproduce.add_argument(
+        "--no-train", action="store_true", help="write up what the store holds; train nothing"
+    )
+    reproduce.add_argument("--retries", type=int, default=2)
+    reproduce.add_argument("--tracking-uri")
+    reproduce.add_argument("--experiment", default="sweeps")
+    reproduce.set_defaults(func=cmd_reproduce)
     return parser
 
 
@@ -500,6 +550,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes_per_iter",
         "n_envs",
         "episodes",
+        "seeds",
     ):
         value = getattr(args, name, None)
         if isinstance(value, int) and value < 1:

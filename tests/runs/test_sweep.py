@@ -75,7 +75,7 @@ def test_sweep_trains_every_cell_once_and_a_rerun_trains_nothing(store):
 def test_cells_are_scheduled_seed_major(store):
     """A sweep cut short holds equal seeds of every variant: all seed-0 cells run first."""
     (store / "experiments" / "grid.toml").write_text(
-        SMOKE_FAST.replace('seeds = 2', 'seeds = 3').replace('["2d"]', '["2d", "1d", "sensor"]')
+        SMOKE_FAST.replace("seeds = 2", "seeds = 3").replace('["2d"]', '["2d", "1d", "sensor"]')
     )
     order = [(c.seed, c.variant) for c in schedule(unique_cells(load_sweep("grid")))]
     assert order == [(seed, v) for seed in range(3) for v in ("2d", "1d", "sensor")]

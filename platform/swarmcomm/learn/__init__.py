@@ -1,7 +1,7 @@
 """Learning: the weight-sharing history policy, TRPO with parameter sharing, GAE, the trainer."""
 
 from swarmcomm.learn.config import BUDGETS, TrainConfig, budget
-from swarmcomm.learn.evaluate import evaluate_policy
+from swarmcomm.learn.evaluate import evaluate_policy, evaluate_random
 from swarmcomm.learn.gae import gae
 from swarmcomm.learn.policy import HistoryNet, HistoryPolicy, ValueNet
 from swarmcomm.learn.trainer import Trainer, load_policy
@@ -17,6 +17,7 @@ __all__ = [
     "budget",
     "conjugate_gradient",
     "evaluate_policy",
+    "evaluate_random",
     "fisher_vector_product",
     "gae",
     "load_policy",

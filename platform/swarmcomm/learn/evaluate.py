@@ -1,4 +1,6 @@
-"""Run a trained policy (mean actions) on other swarm sizes."""
+"""Run a trained policy (mean actions), or uniformly random actions, on other swarm sizes."""
+
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -6,6 +8,9 @@ import torch
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.config import TrainConfig
 from swarmcomm.learn.policy import HistoryPolicy
+
+# observations [n_envs, n_agents, obs_dim] -> wheel commands [n_envs, n_agents, 2]
+Controller = Callable[[np.ndarray], np.ndarray]
 
 
 def evaluate_policy(
@@ -16,12 +21,38 @@ def evaluate_policy(
     The arena and every other setting stay as trained; only the number of robots changes, which
     the histogram protocols allow because their observation size does not depend on it.
     """
+
+    def mean_action(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy.mean_action(torch.from_numpy(obs)).numpy()
+
+    return evaluate_controller(mean_action, config, n_agents, episodes, seed)
+
+
+def evaluate_random(
+    config: TrainConfig, n_agents: int, episodes: int, seed: int = 12345
+) -> dict[str, float]:
+    """The same evaluation with wheel commands drawn uniformly from [-1, 1]: the baseline."""
+    rng = np.random.default_rng(seed)
+
+    def random_action(obs: np.ndarray) -> np.ndarray:
+        return rng.uniform(-1.0, 1.0, size=(*obs.shape[:2], 2)).astype(np.float32)
+
+    return evaluate_controller(random_action, config, n_agents, episodes, seed)
+
+
+def evaluate_controller(
+    act: Controller, config: TrainConfig, n_agents: int, episodes: int, seed: int = 12345
+) -> dict[str, float]:
+    """One batch of ``episodes`` parallel episodes of ``config``'s task with ``n_agents`` robots.
+
+    Returns agents, return_mean, return_std (over episodes) and the task's metrics (per-step
+    averages, e.g. edges and too_close, or linked and link_quality).
+    """
     env = SwarmEnv(config.env_config(n_envs=episodes, n_agents=n_agents, seed=seed))
     obs = env.reset()
     for _ in range(config.episode_steps):
-        with torch.no_grad():
-            action = policy.mean_action(torch.from_numpy(obs)).numpy()
-        obs, _, done, info = env.step(action)
+        obs, _, done, info = env.step(act(obs))
     assert done.all()
     episode = info["episode"]
     row = {

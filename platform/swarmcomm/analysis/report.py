@@ -1,0 +1,155 @@
+"""The reproduction report: markdown tables built from the store, written into marked blocks.
+
+A report file is hand-written prose with generated blocks between markers::
+
+    <!-- BEGIN generated: NAME -->
+    ...rewritten by `platform reproduce`...
+    <!-- END generated: NAME -->
+
+`replace_blocks` rewrites only what lies between the markers, so the prose around them stays.
+"""
+
+import re
+
+import numpy as np
+import pandas as pd
+
+from swarmcomm.analysis.claims import Claim
+from swarmcomm.analysis.stats import bootstrap_ci, final_performance
+
+# Per-step task metrics shown next to the return, per task: (metric, column title, format).
+TASK_METRICS = {
+    "edge": [("edges", "edges/step", "{:.2f}"), ("too_close", "too close/step", "{:.2f}")],
+    "link": [("linked", "linked", "{:.0%}"), ("link_quality", "link quality", "{:.2f}")],
+}
+PANEL_TASK = {"edge-history": "edge", "edge-obs": "edge", "link-obs": "link"}
+
+
+def _markers(name: str) -> tuple[str, str]:
+    return f"<!-- BEGIN generated: {name} -->", f"<!-- END generated: {name} -->"
+
+
+def block(name: str, content: str) -> str:
+    """``content`` between the markers of block ``name``."""
+    begin, end = _markers(name)
+    return f"{begin}\n{content.strip()}\n{end}"
+
+
+def replace_blocks(text: str, blocks: dict[str, str]) -> str:
+    """``text`` with each named block's content replaced; a block not yet there is appended."""
+    for name, content in blocks.items():
+        begin, end = _markers(name)
+        pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.DOTALL)
+        replacement = block(name, content)
+        if pattern.search(text):
+            text = pattern.sub(lambda _, new=replacement: new, text)
+        else:
+            text = f"{text.rstrip()}\n\n{replacement}\n"
+    return text
+
+
+def markdown_table(rows: list[dict[str, str]], columns: list[str]) -> str:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(str(row.get(c, "")) for c in columns) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str]) -> str:
+    """One panel's final performance: return mean +/- std, IQM [95 % CI], task metrics.
+
+    Args:
+        finals: `final_values` frames by metric name (``return_mean`` and the task's metrics).
+        part: the panel (sweep part), e.g. ``"edge-obs"``; variants: its rows, in this order.
+    """
+    returns = finals["return_mean"][finals["return_mean"].part == part]
+    order = {variant: index for index, variant in enumerate(variants)}
+    returns = returns.sort_values("variant", key=lambda v: v.map(order), kind="stable")
+    metrics = TASK_METRICS[PANEL_TASK.get(part, "edge")]
+    rows = []
+    for _, perf in final_performance(returns).iterrows():
+        row = {
+            "variant": perf.variant,
+            "seeds": int(perf.seeds),
+            "return (mean ± std)": f"{perf['mean']:.1f} ± {perf['std']:.1f}",
+            "IQM [95 % CI]": f"{perf.iqm:.1f} [{perf.iqm_ci_low:.1f}, {perf.iqm_ci_high:.1f}]",
+        }
+        for metric, title, fmt in metrics:
+            frame = finals.get(metric)
+            if frame is None:
+                continue
+            values = frame[(frame.part == part) & (frame.variant == perf.variant)]["value"]
+            row[title] = fmt.format(values.mean()) if len(values) else "n/a"
+        rows.append(row)
+    columns = ["variant", "seeds", "return (mean ± std)", "IQM [95 % CI]"]
+    columns += [title for metric, title, _ in metrics if metric in finals]
+    return markdown_table(rows, columns)
+
+
+def claims_table(claims: list[Claim]) -> str:
+    rows = [
+        {
+            "panel": c.panel,
+            "claim": c.statement,
+            "verdict": f"**{c.verdict}**",
+            "statistic": c.evidence,
+        }
+        for c in claims
+    ]
+    return markdown_table(rows, ["panel", "claim", "verdict", "statistic"])
+
+
+def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> str:
+    """Trained policies (mean +/- std over seeds) and random actions on every swarm size.
+
+    Args:
+        trained: rows part, variant, seed, agents, return_mean and the task's metrics.
+        random: rows agents, return_mean and the task's metrics (one batch of episodes).
+    """
+    metrics = TASK_METRICS[task]
+    rows = []
+    for (variant, agents), group in trained.groupby(["variant", "agents"], sort=False):
+        values = group["return_mean"].to_numpy()
+        base = random[random.agents == agents]
+        base_return = float(base["return_mean"].iloc[0]) if len(base) else float("nan")
+        low, _ = bootstrap_ci(values)
+        row = {
+            "policy": f"{variant} (trained on 10)",
+            "robots": int(agents),
+            "seeds": len(values),
+            "return (mean ± std)": f"{values.mean():.1f} ± {values.std(ddof=0):.1f}",
+            "beats random": "yes" if low > base_return else "no",
+        }
+        for metric, title, fmt in metrics:
+            row[title] = fmt.format(group[metric].mean())
+        rows.append(row)
+    for _, base in random.iterrows():
+        row = {
+            "policy": "random actions",
+            "robots": int(base.agents),
+            "seeds": "-",
+            "return (mean ± std)": f"{base.return_mean:.1f} ± {base.return_std:.1f}",
+            "beats random": "",
+        }
+        for metric, title, fmt in metrics:
+            row[title] = fmt.format(base[metric])
+        rows.append(row)
+    columns = ["policy", "robots", "seeds", "return (mean ± std)"]
+    columns += [title for _, title, _ in metrics] + ["beats random"]
+    return markdown_table(rows, columns)
+
+
+def beats_random_everywhere(trained: pd.DataFrame, random: pd.DataFrame) -> bool:
+    """Does every trained variant's return CI (over seeds) lie above random at every size?"""
+    for (_, agents), group in trained.groupby(["variant", "agents"]):
+        low, _ = bootstrap_ci(group["return_mean"].to_numpy())
+        base = random[random.agents == agents]["return_mean"]
+        if not len(base) or not low > float(base.iloc[0]):
+            return False
+    return bool(len(trained))
+
+
+def duration(seconds: float) -> str:
+    if not np.isfinite(seconds):
+        return "n/a"
+    hours, rest = divmod(int(round(seconds)), 3600)
+    return f"{hours} h {rest // 60:02d} min" if hours else f"{rest // 60} min {rest % 60:02d} s"

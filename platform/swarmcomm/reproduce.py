@@ -1,0 +1,241 @@
+"""``platform reproduce``: the paper's grid trained, evaluated and written up in one command.
+
+1. the ``paper`` sweep (edge-history + edge-obs + link-obs) at a budget and number of seeds;
+2. the final policies of the 2d and 2dsp cells run on other swarm sizes, next to random actions;
+3. the three panels (mean +/- std) exported as PNG and SVG, with curve and final-value CSVs;
+4. the report's generated blocks (setup, final tables, claims, swarm sizes) rewritten.
+
+Every step reads and writes the MLflow store only, so it resumes: finished cells are not
+trained again and policies already evaluated on a size are not evaluated again.
+"""
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.analysis import (
+    check_claims,
+    final_values,
+    learning_curves,
+    metric_histories,
+    sweep_runs,
+)
+from swarmcomm.analysis.figures import save_panels
+from swarmcomm.analysis.report import (
+    PANEL_TASK,
+    TASK_METRICS,
+    beats_random_everywhere,
+    claims_table,
+    duration,
+    final_table,
+    replace_blocks,
+    swarm_size_table,
+)
+from swarmcomm.learn import TrainConfig, evaluate_random
+from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.paths import results_dir
+from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT, run_sweep
+from swarmcomm.runs.tracking import open_store
+
+SWEEP = "paper"
+# The cells whose final policies are run on other swarm sizes: (panel, variant).
+SIZE_CELLS = [("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")]
+EVAL_SEED = 12345
+TEMPLATE = """# Reproducing the paper
+
+Regenerate everything below with `platform reproduce` (see the commands in the README).
+"""
+
+
+@dataclass
+class Options:
+    budget: str = "quick"
+    seeds: int = 8
+    workers: int | None = None
+    backend: str = "local"
+    ray_address: str | None = None
+    sizes: list[int] = field(default_factory=lambda: [5, 10, 20, 40])
+    episodes: int = 10
+    report: Path = Path("REPRODUCTION.md")
+    figures: Path | None = None  # default: results/figures
+    tracking_uri: str | None = None
+    experiment: str = SWEEP_EXPERIMENT
+    retries: int = 2
+    train: bool = True  # False: write up what the store holds, train nothing
+
+
+def reproduce(
+    options: Options, show_sweep: Callable | None = None, log: Callable[[str], None] = print
+) -> Path:
+    """Run every step; returns the report's path."""
+    sweep = load_sweep(SWEEP, options.seeds, options.budget)
+    client = open_store(options.tracking_uri)
+    if options.train:
+        log(f"[1/4] sweep {SWEEP}: {len(unique_cells(sweep))} cells, budget {options.budget}")
+        train_grid(sweep, options, show_sweep)
+    runs = sweep_runs(client, sweep, options.experiment)
+    finished = runs[runs.status == "FINISHED"]
+    log(f"[2/4] swarm sizes {options.sizes}: {len(SIZE_CELLS)} variants x their seeds")
+    trained, random = evaluate_sizes(client, sweep, finished, options, log)
+    histories = metric_histories(client, list(runs["run_id"].dropna()))
+    figures = options.figures or results_dir() / "figures"
+    log(f"[3/4] figures -> {figures}")
+    for path in export_figures(runs, histories, figures):
+        log(f"  {path}")
+    log(f"[4/4] report -> {options.report}")
+    blocks = report_blocks(client, sweep, runs, histories, trained, random, options)
+    text = options.report.read_text() if options.report.exists() else TEMPLATE
+    options.report.write_text(replace_blocks(text, blocks))
+    return options.report
+
+
+def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
+    from swarmcomm.runs.executors import LocalExecutor, RayExecutor
+
+    if options.backend == "ray":
+        executor = RayExecutor(options.ray_address, options.workers)
+    else:
+        executor = LocalExecutor(options.workers)
+    try:
+        counts = run_sweep(
+            sweep, executor, options.tracking_uri, options.experiment, options.retries, show_sweep
+        )
+    finally:
+        executor.shutdown()
+    if counts["failed"]:
+        # The report is still written from what finished; the failed cells show as fewer seeds.
+        print(f"warning: {counts['failed']} cell(s) of {sweep.name} failed")
+
+
+def evaluate_sizes(
+    client: MlflowClient,
+    sweep: Sweep,
+    finished: pd.DataFrame,
+    options: Options,
+    log: Callable[[str], None],
+) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+    """Per task: trained rows (variant, seed, agents, metrics) and random-action rows."""
+    configs = {cell.key: cell.config for cell in sweep.cells}
+    trained: dict[str, list[dict]] = {}
+    random: dict[str, pd.DataFrame] = {}
+    for part, variant in SIZE_CELLS:
+        task = PANEL_TASK[part]
+        cells = finished[(finished.part == part) & (finished.variant == variant)]
+        for _, cell in cells.iterrows():
+            for row in evaluated_rows(client, cell.run_id, options, log):
+                trained.setdefault(task, []).append(
+                    {"part": part, "variant": variant, "seed": cell.seed, **row}
+                )
+            if task not in random:
+                random[task] = random_rows(configs[cell.key], options)
+    return {task: pd.DataFrame(rows) for task, rows in trained.items()}, random
+
+
+def evaluated_rows(
+    client: MlflowClient, run_id: str, options: Options, log: Callable[[str], None]
+) -> list[dict[str, float]]:
+    """The run's evaluation on every size: read back from its metrics, or run now."""
+    metrics = client.get_run(run_id).data.metrics
+    if all(f"eval_return_mean_n{n}" in metrics for n in options.sizes):
+        rows = []
+        for n in options.sizes:
+            suffix = f"_n{n}"
+            row = {"agents": float(n)}
+            row.update(
+                {
+                    key.removeprefix("eval_").removesuffix(suffix): value
+                    for key, value in metrics.items()
+                    if key.startswith("eval_") and key.endswith(suffix)
+                }
+            )
+            rows.append(row)
+        return rows
+    log(f"  evaluating run {run_id} on {options.sizes} robots")
+    return runs_train.evaluate_run(
+        run_id, options.sizes, options.episodes, options.tracking_uri, EVAL_SEED
+    )
+
+
+def random_rows(config: TrainConfig, options: Options) -> pd.DataFrame:
+    """Uniformly random wheel commands on every size, same episodes and seed as the policies."""
+    return pd.DataFrame(
+        [evaluate_random(config, n, options.episodes, EVAL_SEED) for n in options.sizes]
+    )
+
+
+def export_figures(runs: pd.DataFrame, histories: pd.DataFrame, out: Path) -> list[Path]:
+    """Each panel, and all three side by side, as PNG and SVG; the curves and finals as CSV."""
+    curves = learning_curves(runs, histories)
+    if curves.empty:
+        return []
+    written = []
+    for part in dict.fromkeys(curves["part"]):
+        for suffix in ("png", "svg"):
+            written.append(save_panels(curves[curves.part == part], out / f"{part}.{suffix}"))
+    written.append(save_panels(curves, out / f"{SWEEP}.png"))
+    curves.to_csv(out / f"{SWEEP}-curves.csv", index=False)
+    final_values(runs, histories).to_csv(out / f"{SWEEP}-final.csv", index=False)
+    return [*written, out / f"{SWEEP}-curves.csv", out / f"{SWEEP}-final.csv"]
+
+
+def report_blocks(
+    client: MlflowClient,
+    sweep: Sweep,
+    runs: pd.DataFrame,
+    histories: pd.DataFrame,
+    trained: dict[str, pd.DataFrame],
+    random: dict[str, pd.DataFrame],
+    options: Options,
+) -> dict[str, str]:
+    """The generated blocks of the report, by name."""
+    metrics = ["return_mean"] + [m for task in TASK_METRICS.values() for m, _, _ in task]
+    finals = {m: final_values(runs, histories, m) for m in metrics}
+    blocks = {"setup": setup_text(client, sweep, runs, options)}
+    for part in sweep.parts:
+        variants = [cell.variant for cell in sweep.cells if cell.sweep == part]
+        blocks[f"final-{part}"] = final_table(finals, part, list(dict.fromkeys(variants)))
+    claims = check_claims(finals["return_mean"], finals["edges"], finals["linked"])
+    blocks["claims"] = claims_table(claims)
+    for task, frame in trained.items():
+        verdict = "supported" if beats_random_everywhere(frame, random[task]) else "not supported"
+        blocks[f"sizes-{task}"] = (
+            swarm_size_table(frame, random[task], task)
+            + f"\n\nA policy trained with 10 robots beats random actions on every size: "
+            f'**{verdict}** ("beats random": the lower end of the bootstrap 95 % CI of the '
+            f"mean return over seeds lies above the random return)."
+        )
+    return blocks
+
+
+def setup_text(client: MlflowClient, sweep: Sweep, runs: pd.DataFrame, options: Options) -> str:
+    """Budget, seeds, cells and the measured wall time of the sweep."""
+    config = sweep.cells[0].config
+    finished = runs[runs.status == "FINISHED"].drop_duplicates("key")
+    starts, ends = [], []
+    for run_id in finished["run_id"]:
+        info = client.get_run(run_id).info
+        starts.append(info.start_time / 1000)
+        ends.append((info.end_time or info.start_time) / 1000)
+    wall = max(ends) - min(starts) if starts else float("nan")
+    compute = sum(e - s for s, e in zip(starts, ends, strict=True)) if starts else float("nan")
+    episodes = config.iterations * config.episodes_per_iter
+    return "\n".join(
+        [
+            f"- budget `{options.budget}`: {config.iterations} iterations x "
+            f"{config.episodes_per_iter} episodes of {config.episode_steps} steps "
+            f"= {episodes} episodes, {episodes * config.episode_steps * config.n_agents:,} "
+            f"robot-steps per run",
+            f"- seeds per variant: {options.seeds}; finished runs: "
+            f"{len(finished)} of {len(unique_cells(sweep))}",
+            f"- sweep wall time (first start to last end): {duration(wall)}; "
+            f"training time summed over runs: {duration(compute)}",
+            f"- final value of a run: its mean return over the last 10 iterations; swarm sizes: "
+            f"{options.episodes} episodes per size, evaluation seed {EVAL_SEED}",
+            f"- written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
+        ]
+    )

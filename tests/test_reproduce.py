@@ -1,0 +1,84 @@
+"""`platform reproduce` end to end at the smoke budget: real sweeps, store, evaluations, figures."""
+
+import re
+
+import numpy as np
+from mlflow.tracking import MlflowClient
+from PIL import Image
+
+from swarmcomm.analysis.report import replace_blocks
+from swarmcomm.cli import main
+
+PANELS = {
+    "edge-history": ["h2", "h4", "h8"],
+    "edge-obs": ["2d", "1d", "d", "b", "sensor"],
+    "link-obs": ["sensor", "1d", "2d", "2dsp"],
+}
+PROSE = "Hand-written analysis that must survive a rewrite."
+
+
+def test_replace_blocks_keeps_the_prose_and_appends_missing_blocks():
+    text = f"# Report\n{PROSE}\n<!-- BEGIN generated: a -->\nold\n<!-- END generated: a -->\nend"
+    new = replace_blocks(text, {"a": "new $1 \\1", "b": "added"})
+    assert PROSE in new and new.count("BEGIN generated: a") == 1 and "old" not in new
+    assert "new $1 \\1" in new  # replacement text taken literally, not as a regex template
+    assert new.index("generated: a") < new.index("end") < new.index("BEGIN generated: b")
+    assert replace_blocks(new, {"a": "new $1 \\1", "b": "added"}) == new
+
+
+def table_rows(report: str, name: str) -> list[list[str]]:
+    """The data rows of the markdown table inside generated block ``name``."""
+    body = re.search(
+        f"<!-- BEGIN generated: {name} -->(.*?)<!-- END generated: {name} -->", report, re.S
+    ).group(1)
+    lines = [line for line in body.strip().splitlines() if line.startswith("|")][2:]
+    return [[cell.strip() for cell in line.strip("|").split("|")] for line in lines]
+
+
+def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    report = tmp_path / "REPRODUCTION.md"
+    figures = tmp_path / "figures"
+    args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
+    args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
+    args += ["--figures", str(figures)]
+    assert main(args) == 0
+
+    text = report.read_text()
+    for panel, variants in PANELS.items():
+        rows = table_rows(text, f"final-{panel}")
+        assert [row[0] for row in rows] == variants
+        assert all(row[1] == "2" for row in rows)  # two seeds each
+    claims = table_rows(text, "claims")
+    assert len(claims) == 7
+    assert all(c[2].strip("*") in ("supported", "not supported", "inconclusive") for c in claims)
+    edge_sizes = table_rows(text, "sizes-edge")
+    assert [(r[0], r[1]) for r in edge_sizes] == [
+        ("2d (trained on 10)", "3"),
+        ("2d (trained on 10)", "6"),
+        ("random actions", "3"),
+        ("random actions", "6"),
+    ]
+    link_policies = {r[0] for r in table_rows(text, "sizes-link")}
+    assert link_policies == {"2d (trained on 10)", "2dsp (trained on 10)", "random actions"}
+    assert "finished runs: 22 of 22" in text
+
+    for panel in PANELS:
+        for suffix in ("png", "svg"):
+            assert (figures / f"{panel}.{suffix}").stat().st_size > 1000
+    pixels = np.asarray(Image.open(figures / "paper.png").convert("RGB"))
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50
+
+    # A rewrite keeps the prose, trains nothing and evaluates nothing again.
+    report.write_text(text.replace("# Reproducing the paper", f"# Reproducing the paper\n{PROSE}"))
+    client = MlflowClient(f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}")
+    experiment = client.get_experiment_by_name("sweeps").experiment_id
+    before = client.search_runs([experiment], "tags.kind = 'cell'")
+    assert main([*args, "--no-train"]) == 0
+    after = client.search_runs([experiment], "tags.kind = 'cell'")
+    assert {r.info.run_id for r in after} == {r.info.run_id for r in before}
+    assert PROSE in report.read_text()
+    evaluated = [r for r in after if "eval_return_mean_n3" in r.data.metrics]
+    assert len(evaluated) == 3 * 2  # edge 2d, link 2d, link 2dsp; two seeds each
+    for run in evaluated:
+        assert len(client.get_metric_history(run.info.run_id, "eval_return_mean_n3")) == 1
