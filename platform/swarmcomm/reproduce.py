@@ -19,6 +19,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.analysis import (
     check_claims,
+    final_trend,
     final_values,
     learning_curves,
     metric_histories,
@@ -195,6 +196,7 @@ def report_blocks(
     """The generated blocks of the report, by name."""
     metrics = ["return_mean"] + [m for task in TASK_METRICS.values() for m, _, _ in task]
     finals = {m: final_values(runs, histories, m) for m in metrics}
+    finals["trend"] = final_trend(runs, histories)
     blocks = {"setup": setup_text(client, sweep, runs, options)}
     for part in sweep.parts:
         variants = [cell.variant for cell in sweep.cells if cell.sweep == part]

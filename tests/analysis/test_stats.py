@@ -7,6 +7,7 @@ from swarmcomm.analysis import (
     check_claims,
     compare,
     final_performance,
+    final_trend,
     final_values,
     iqm,
     learning_curves,
@@ -73,6 +74,21 @@ def test_final_values_and_performance():
     table = final_performance(finals).set_index("variant")
     assert table.loc["a", "mean"] == 3.5 and table.loc["a", "std"] == 1.0
     assert table.loc["a", "seeds"] == 2
+
+
+def test_final_trend_is_last_window_minus_the_one_before():
+    runs, histories = toy_store()
+    trend = final_trend(runs, histories, last=1)
+    # r0: 3 - 2; r1: 5 - 4; r2: 0 - 0; r3: 4 - 2
+    assert dict(zip(trend.run_id, trend.value, strict=True)) == {
+        "r0": 1.0,
+        "r1": 1.0,
+        "r2": 0.0,
+        "r3": 2.0,
+    }
+    # three points, last=2: the previous window holds only the first point
+    assert final_trend(runs, histories, last=2).set_index("run_id").loc["r0", "value"] == 1.5
+    assert final_trend(runs, histories, last=3).empty  # no previous window at all
 
 
 def test_compare_and_claims():

@@ -22,6 +22,7 @@ TASK_METRICS = {
     "edge": [("edges", "edges/step", "{:.2f}"), ("too_close", "too close/step", "{:.2f}")],
     "link": [("linked", "linked", "{:.0%}"), ("link_quality", "link quality", "{:.2f}")],
 }
+TREND = "still rising? (last 10 − previous 10 its)"
 PANEL_TASK = {"edge-history": "edge", "edge-obs": "edge", "link-obs": "link"}
 
 
@@ -58,7 +59,8 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str])
     """One panel's final performance: return mean +/- std, IQM [95 % CI], task metrics.
 
     Args:
-        finals: `final_values` frames by metric name (``return_mean`` and the task's metrics).
+        finals: `final_values` frames by metric name (``return_mean`` and the task's metrics),
+            and optionally ``trend``: `final_trend` of the return.
         part: the panel (sweep part), e.g. ``"edge-obs"``; variants: its rows, in this order.
     """
     returns = finals["return_mean"][finals["return_mean"].part == part]
@@ -79,9 +81,15 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str])
                 continue
             values = frame[(frame.part == part) & (frame.variant == perf.variant)]["value"]
             row[title] = fmt.format(values.mean()) if len(values) else "n/a"
+        if "trend" in finals:
+            trend = finals["trend"]
+            values = trend[(trend.part == part) & (trend.variant == perf.variant)]["value"]
+            low, high = bootstrap_ci(values)
+            row[TREND] = f"{values.mean():+.1f} [{low:+.1f}, {high:+.1f}]" if len(values) else ""
         rows.append(row)
     columns = ["variant", "seeds", "return (mean ± std)", "IQM [95 % CI]"]
     columns += [title for metric, title, _ in metrics if metric in finals]
+    columns += [TREND] if "trend" in finals else []
     return markdown_table(rows, columns)
 
 

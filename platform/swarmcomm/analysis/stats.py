@@ -60,6 +60,22 @@ def final_values(
     return tail.groupby([*GROUP, "seed", "run_id"], as_index=False)["value"].mean()
 
 
+def final_trend(
+    runs: pd.DataFrame, histories: pd.DataFrame, metric: str = "return_mean", last: int = 10
+) -> pd.DataFrame:
+    """Per run: mean of the last ``last`` iterations minus the mean of the (up to) ``last`` before.
+
+    Clearly positive across seeds means the curves are still rising at the end of the budget.
+    """
+    points = _per_run(runs, histories, metric).sort_values("step")
+    rank = points.groupby("run_id").cumcount(ascending=False)  # 0 = the last iteration
+    points = points[rank < 2 * last].assign(recent=rank[rank < 2 * last] < last)
+    means = points.groupby([*GROUP, "seed", "run_id", "recent"])["value"].mean().unstack()
+    means = means.reindex(columns=[False, True])  # a run of <= ``last`` points has no previous
+    trend = (means[True] - means[False]).rename("value").reset_index()
+    return trend.dropna(subset=["value"])
+
+
 def iqm(values) -> float:
     """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end)."""
     values = np.asarray(values, dtype=float)
