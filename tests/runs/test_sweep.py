@@ -38,6 +38,13 @@ def client_for(store: Path) -> MlflowClient:
     return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
 
 
+def create_store(store: Path) -> None:
+    """Create the sqlite schema before a sweep process starts: this test polls the store while
+    the sweep runs, and two processes' first use of a fresh store race on its migration."""
+    (store / "results").mkdir(parents=True, exist_ok=True)
+    client_for(store).search_experiments()
+
+
 def cell_runs(client: MlflowClient) -> list:
     experiment = client.get_experiment_by_name("sweeps")
     return client.search_runs([experiment.experiment_id], filter_string="tags.kind = 'cell'")
@@ -118,6 +125,7 @@ def test_sweep_resumes_after_kill_9(store):
         "--budget",
         "smoke",
     ]
+    create_store(store)
     first = subprocess.Popen(
         command,
         env=env,
@@ -125,14 +133,12 @@ def test_sweep_resumes_after_kill_9(store):
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
-    db = store / "results" / "mlflow.db"
     deadline = time.time() + 120
     while time.time() < deadline:  # kill once at least one cell has started training
         time.sleep(1)
-        if db.exists():
-            started = [r for r in cell_runs(client_for(store))] if _has_sweeps(store) else []
-            if started:
-                break
+        assert first.poll() is None, "the sweep ended before it could be killed"
+        if _has_sweeps(store) and cell_runs(client_for(store)):
+            break
     os.kill(first.pid, signal.SIGKILL)
     first.wait()
     second = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
@@ -150,8 +156,8 @@ def _has_sweeps(store: Path) -> bool:
 
 
 def test_smoke_sweep_on_a_real_local_ray(store, monkeypatch):
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # read by Ray on import
     ray = pytest.importorskip("ray")
-    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
     (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
     from swarmcomm.runs.executors import RayExecutor
 
@@ -172,6 +178,7 @@ def test_sweep_survives_kill_9_of_a_worker(store):
     )
     env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
     command = [sys.executable, "-m", "swarmcomm.cli", "sweep", "four", "--workers", "2"]
+    create_store(store)
     sweep = subprocess.Popen(
         command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
@@ -179,6 +186,8 @@ def test_sweep_survives_kill_9_of_a_worker(store):
     deadline = time.time() + 120
     while victim is None and time.time() < deadline:
         time.sleep(0.5)
+        if sweep.poll() is not None:
+            pytest.fail(f"the sweep ended before a worker was found: {sweep.stderr.read()[-2000:]}")
         if _has_sweeps(store) and cell_runs(client_for(store)):
             workers = subprocess.run(
                 ["pgrep", "-P", str(sweep.pid), "-f", "spawn_main"], capture_output=True, text=True

@@ -45,9 +45,11 @@ class RayExecutor:
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        # Ray reads its auth mode when imported: a local Ray without token files (see the README
+        # for clusters). Set before the import or the client expects a token the GCS never made.
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
         import ray
 
-        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
         self._started_here = not ray.is_initialized()
         if self._started_here:
             if address:
