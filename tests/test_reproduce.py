@@ -1,6 +1,8 @@
 """`platform reproduce` end to end at the smoke budget: real sweeps, store, evaluations, figures."""
 
 import re
+import shutil
+from pathlib import Path
 
 import numpy as np
 from mlflow.tracking import MlflowClient
@@ -15,6 +17,16 @@ PANELS = {
     "link-obs": ["sensor", "1d", "2d", "2dsp"],
 }
 PROSE = "Hand-written analysis that must survive a rewrite."
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+TINY_LINK = """
+description = "link, 2d vs 2dsp, tiny"
+budget = "smoke"
+seeds = 2
+[grid]
+task = ["link"]
+protocol = ["2d", "2dsp"]
+history = [2]
+"""
 
 
 def test_replace_blocks_keeps_the_prose_and_appends_missing_blocks():
@@ -37,11 +49,14 @@ def table_rows(report: str, name: str) -> list[list[str]]:
 
 def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    experiments = shutil.copytree(EXPERIMENTS, tmp_path / "experiments")
+    (experiments / "tiny-link.toml").write_text(TINY_LINK)
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
-    args += ["--figures", str(figures)]
+    args += ["--figures", str(figures), "--supplement", "tiny-link"]
     assert main(args) == 0
 
     text = report.read_text()
@@ -62,8 +77,11 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     link_policies = {r[0] for r in table_rows(text, "sizes-link")}
     assert link_policies == {"2d (trained on 10)", "2dsp (trained on 10)", "random actions"}
     assert "finished runs: 22 of 22" in text
+    supplement = table_rows(text, "final-tiny-link")
+    assert [row[0] for row in supplement[:2]] == ["2d", "2dsp"]
+    assert supplement[-1][1] == "2dsp beats 2d"  # its claims table follows its final table
 
-    for panel in PANELS:
+    for panel in [*PANELS, "tiny-link"]:
         for suffix in ("png", "svg"):
             assert (figures / f"{panel}.{suffix}").stat().st_size > 1000
     pixels = np.asarray(Image.open(figures / "paper.png").convert("RGB"))

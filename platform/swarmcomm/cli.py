@@ -157,6 +157,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         experiment=args.experiment,
         retries=args.retries,
         train=not args.no_train,
+        supplements=args.supplement,
     )
     total = len(unique_cells(load_sweep("paper", args.seeds, args.budget)))
     with make_sweep_display(total) as show:
@@ -226,7 +227,8 @@ class make_sweep_display:
             f"done {c['finished']}  running {c['running']}  failed {c['failed']}  "
             f"pending {c['pending']}  eta {eta}"
         )
-        self.progress.update(self.task, completed=c["finished"], info=info)
+        total = sum(c.values())  # the sweep being run (reproduce runs more than one)
+        self.progress.update(self.task, total=total, completed=c["finished"], info=info)
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -529,6 +531,13 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--figures", help="folder (default: results/figures)")
     reproduce.add_argument(
         "--no-train", action="store_true", help="write up what the store holds; train nothing"
+    )
+    reproduce.add_argument(
+        "--supplement",
+        action="append",
+        default=[],
+        metavar="SWEEP",
+        help="also train and report this sweep, at its file's settings (repeatable)",
     )
     reproduce.add_argument("--retries", type=int, default=2)
     reproduce.add_argument("--tracking-uri")

@@ -5,6 +5,9 @@
 3. the three panels (mean +/- std) exported as PNG and SVG, with curve and final-value CSVs;
 4. the report's generated blocks (setup, final tables, claims, swarm sizes) rewritten.
 
+Supplementary sweeps (``--supplement link-long``) are trained after the grid at their own
+files' budget and seeds, and get their own figure, table and claims.
+
 Every step reads and writes the MLflow store only, so it resumes: finished cells are not
 trained again and policies already evaluated on a size are not evaluated again.
 """
@@ -19,6 +22,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.analysis import (
     check_claims,
+    check_supplement_claims,
     final_trend,
     final_values,
     learning_curves,
@@ -27,7 +31,6 @@ from swarmcomm.analysis import (
 )
 from swarmcomm.analysis.figures import save_panels
 from swarmcomm.analysis.report import (
-    PANEL_TASK,
     TASK_METRICS,
     beats_random_everywhere,
     claims_table,
@@ -68,6 +71,7 @@ class Options:
     experiment: str = SWEEP_EXPERIMENT
     retries: int = 2
     train: bool = True  # False: write up what the store holds, train nothing
+    supplements: list[str] = field(default_factory=list)  # more sweeps, at their files' settings
 
 
 def reproduce(
@@ -75,21 +79,26 @@ def reproduce(
 ) -> Path:
     """Run every step; returns the report's path."""
     sweep = load_sweep(SWEEP, options.seeds, options.budget)
+    supplements = [load_sweep(name) for name in options.supplements]
     client = open_store(options.tracking_uri)
     if options.train:
-        log(f"[1/4] sweep {SWEEP}: {len(unique_cells(sweep))} cells, budget {options.budget}")
-        train_grid(sweep, options, show_sweep)
+        for grid in (sweep, *supplements):
+            log(f"[1/4] sweep {grid.name}: {len(unique_cells(grid))} cells")
+            train_grid(grid, options, show_sweep)
     runs = sweep_runs(client, sweep, options.experiment)
     finished = runs[runs.status == "FINISHED"]
     log(f"[2/4] swarm sizes {options.sizes}: {len(SIZE_CELLS)} variants x their seeds")
     trained, random = evaluate_sizes(client, sweep, finished, options, log)
-    histories = metric_histories(client, list(runs["run_id"].dropna()))
+    extra = [sweep_runs(client, s, options.experiment) for s in supplements]
+    all_runs = pd.concat([runs, *extra], ignore_index=True)
+    histories = metric_histories(client, list(all_runs["run_id"].dropna()))
     figures = options.figures or results_dir() / "figures"
     log(f"[3/4] figures -> {figures}")
-    for path in export_figures(runs, histories, figures):
+    for path in export_figures(runs, histories, figures, extra):
         log(f"  {path}")
     log(f"[4/4] report -> {options.report}")
     blocks = report_blocks(client, sweep, runs, histories, trained, random, options)
+    blocks.update(supplement_blocks(supplements, extra, histories))
     text = options.report.read_text() if options.report.exists() else TEMPLATE
     options.report.write_text(replace_blocks(text, blocks))
     return options.report
@@ -125,7 +134,7 @@ def evaluate_sizes(
     trained: dict[str, list[dict]] = {}
     random: dict[str, pd.DataFrame] = {}
     for part, variant in SIZE_CELLS:
-        task = PANEL_TASK[part]
+        task = part_task(sweep, part)
         cells = finished[(finished.part == part) & (finished.variant == variant)]
         for _, cell in cells.iterrows():
             for row in evaluated_rows(client, cell.run_id, options, log):
@@ -169,15 +178,31 @@ def random_rows(config: TrainConfig, options: Options) -> pd.DataFrame:
     )
 
 
-def export_figures(runs: pd.DataFrame, histories: pd.DataFrame, out: Path) -> list[Path]:
-    """Each panel, and all three side by side, as PNG and SVG; the curves and finals as CSV."""
+def part_task(sweep: Sweep, part: str) -> str:
+    return next(cell.config.task for cell in sweep.cells if cell.sweep == part)
+
+
+def part_variants(sweep: Sweep, part: str) -> list[str]:
+    return list(dict.fromkeys(cell.variant for cell in sweep.cells if cell.sweep == part))
+
+
+def export_figures(
+    runs: pd.DataFrame, histories: pd.DataFrame, out: Path, extra: list[pd.DataFrame] = ()
+) -> list[Path]:
+    """Each panel, and all three side by side, as PNG and SVG; the curves and finals as CSV.
+
+    ``extra``: supplementary sweeps' runs, one figure per sweep.
+    """
     curves = learning_curves(runs, histories)
     if curves.empty:
         return []
     written = []
-    for part in dict.fromkeys(curves["part"]):
-        for suffix in ("png", "svg"):
-            written.append(save_panels(curves[curves.part == part], out / f"{part}.{suffix}"))
+    panels = [curves, *(learning_curves(e, histories) for e in extra)]
+    for part_curves in panels:
+        for part in dict.fromkeys(part_curves["part"]):
+            for suffix in ("png", "svg"):
+                panel = part_curves[part_curves.part == part]
+                written.append(save_panels(panel, out / f"{part}.{suffix}"))
     written.append(save_panels(curves, out / f"{SWEEP}.png"))
     curves.to_csv(out / f"{SWEEP}-curves.csv", index=False)
     final_values(runs, histories).to_csv(out / f"{SWEEP}-final.csv", index=False)
@@ -199,8 +224,9 @@ def report_blocks(
     finals["trend"] = final_trend(runs, histories)
     blocks = {"setup": setup_text(client, sweep, runs, options)}
     for part in sweep.parts:
-        variants = [cell.variant for cell in sweep.cells if cell.sweep == part]
-        blocks[f"final-{part}"] = final_table(finals, part, list(dict.fromkeys(variants)))
+        blocks[f"final-{part}"] = final_table(
+            finals, part, part_variants(sweep, part), part_task(sweep, part)
+        )
     claims = check_claims(finals["return_mean"], finals["edges"], finals["linked"])
     blocks["claims"] = claims_table(claims)
     for task, frame in trained.items():
@@ -211,6 +237,30 @@ def report_blocks(
             f'**{verdict}** ("beats random": the lower end of the bootstrap 95 % CI of the '
             f"mean return over seeds lies above the random return)."
         )
+    return blocks
+
+
+def supplement_blocks(
+    supplements: list[Sweep], extra: list[pd.DataFrame], histories: pd.DataFrame
+) -> dict[str, str]:
+    """Per supplementary sweep: its settings, final table and the claims it can test."""
+    blocks = {}
+    for sweep, runs in zip(supplements, extra, strict=True):
+        config = sweep.cells[0].config
+        metrics = ["return_mean"] + [m for m, _, _ in TASK_METRICS[config.task]]
+        finals = {m: final_values(runs, histories, m) for m in metrics}
+        finals["trend"] = final_trend(runs, histories)
+        finished = (runs.status == "FINISHED").sum()
+        lines = [
+            f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
+            f"{config.episodes_per_iter} episodes, finished runs: {finished} of {len(runs)}.",
+            "",
+            final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task),
+        ]
+        claims = check_supplement_claims(finals["return_mean"], sweep.name)
+        if claims:
+            lines += ["", claims_table(claims)]
+        blocks[f"final-{sweep.name}"] = "\n".join(lines)
     return blocks
 
 

@@ -1,6 +1,6 @@
 """Analysis: sweep runs and curves from MLflow into pandas, statistics, the paper's claims."""
 
-from swarmcomm.analysis.claims import Claim, check_claims
+from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims
 from swarmcomm.analysis.load import CURVE_METRICS, metric_histories, sweep_runs
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
@@ -17,6 +17,7 @@ __all__ = [
     "Claim",
     "bootstrap_ci",
     "check_claims",
+    "check_supplement_claims",
     "compare",
     "final_performance",
     "final_trend",

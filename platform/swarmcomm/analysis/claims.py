@@ -147,3 +147,15 @@ def check_claims(
         ]
         claims.append(Claim("link-obs", "2dsp beats 1d and 2d", *_all(both)))
     return claims
+
+
+def check_supplement_claims(returns: pd.DataFrame, part: str) -> list[Claim]:
+    """The link claims a supplementary link sweep (e.g. ``link-long``) can test: 2dsp vs 2d/1d."""
+    rows = returns[returns.part == part]
+    variants = set(rows.variant)
+    sp = _values(rows, part, "2dsp")
+    return [
+        Claim(part, f"2dsp beats {other}", *_better(sp, _values(rows, part, other)))
+        for other in ("1d", "2d")
+        if "2dsp" in variants and other in variants
+    ]

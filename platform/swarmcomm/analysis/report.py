@@ -23,7 +23,6 @@ TASK_METRICS = {
     "link": [("linked", "linked", "{:.0%}"), ("link_quality", "link quality", "{:.2f}")],
 }
 TREND = "still rising? (last 10 − previous 10 its)"
-PANEL_TASK = {"edge-history": "edge", "edge-obs": "edge", "link-obs": "link"}
 
 
 def _markers(name: str) -> tuple[str, str]:
@@ -55,18 +54,19 @@ def markdown_table(rows: list[dict[str, str]], columns: list[str]) -> str:
     return "\n".join(lines)
 
 
-def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str]) -> str:
+def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str], task: str) -> str:
     """One panel's final performance: return mean +/- std, IQM [95 % CI], task metrics.
 
     Args:
         finals: `final_values` frames by metric name (``return_mean`` and the task's metrics),
             and optionally ``trend``: `final_trend` of the return.
-        part: the panel (sweep part), e.g. ``"edge-obs"``; variants: its rows, in this order.
+        part: the panel (sweep part), e.g. ``"edge-obs"``; variants: its rows, in this order;
+        task: the panel's task (which metrics to show).
     """
     returns = finals["return_mean"][finals["return_mean"].part == part]
     order = {variant: index for index, variant in enumerate(variants)}
     returns = returns.sort_values("variant", key=lambda v: v.map(order), kind="stable")
-    metrics = TASK_METRICS[PANEL_TASK.get(part, "edge")]
+    metrics = TASK_METRICS[task]
     rows = []
     for _, perf in final_performance(returns).iterrows():
         row = {
