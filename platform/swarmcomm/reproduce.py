@@ -85,11 +85,12 @@ def reproduce(
         for grid in (sweep, *supplements):
             log(f"[1/4] sweep {grid.name}: {len(unique_cells(grid))} cells")
             train_grid(grid, options, show_sweep)
-    runs = sweep_runs(client, sweep, options.experiment)
+    runs = finished_only(sweep_runs(client, sweep, options.experiment))
     finished = runs[runs.status == "FINISHED"]
     log(f"[2/4] swarm sizes {options.sizes}: {len(SIZE_CELLS)} variants x their seeds")
     trained, random = evaluate_sizes(client, sweep, finished, options, log)
-    extra = [sweep_runs(client, s, options.experiment) for s in supplements]
+    # A supplement may be cut short: report its finished runs only, never partial curves.
+    extra = [finished_only(sweep_runs(client, s, options.experiment)) for s in supplements]
     all_runs = pd.concat([runs, *extra], ignore_index=True)
     histories = metric_histories(client, list(all_runs["run_id"].dropna()))
     figures = options.figures or results_dir() / "figures"
@@ -178,6 +179,11 @@ def random_rows(config: TrainConfig, options: Options) -> pd.DataFrame:
     )
 
 
+def finished_only(runs: pd.DataFrame) -> pd.DataFrame:
+    """The rows of finished runs; the others keep their cell but lose their run id."""
+    return runs.assign(run_id=runs.run_id.where(runs.status == "FINISHED"))
+
+
 def part_task(sweep: Sweep, part: str) -> str:
     return next(cell.config.task for cell in sweep.cells if cell.sweep == part)
 
@@ -250,10 +256,10 @@ def supplement_blocks(
         metrics = ["return_mean"] + [m for m, _, _ in TASK_METRICS[config.task]]
         finals = {m: final_values(runs, histories, m) for m in metrics}
         finals["trend"] = final_trend(runs, histories)
-        finished = (runs.status == "FINISHED").sum()
         lines = [
             f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
-            f"{config.episodes_per_iter} episodes, finished runs: {finished} of {len(runs)}.",
+            f"{config.episodes_per_iter} episodes, finished runs: "
+            f"{runs.run_id.notna().sum()} of {len(unique_cells(sweep))}.",
             "",
             final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task),
         ]
