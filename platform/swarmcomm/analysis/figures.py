@@ -20,6 +20,7 @@ PANEL_TITLES = {
     "edge-history": "edge task: history length (2d)",
     "edge-obs": "edge task: observation models (history 2)",
     "link-obs": "link task: observation models (history 2)",
+    "link-long": "link task at the paper budget (history 2)",
 }
 
 
@@ -105,6 +106,9 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
         ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    # Fixed ids and no date in SVGs, so a committed figure only changes when its data does.
+    with matplotlib.rc_context({"svg.hashsalt": "swarmcomm"}):
+        metadata = {"Date": None} if path.suffix == ".svg" else None
+        fig.savefig(path, dpi=120, metadata=metadata)
     plt.close(fig)
     return path
