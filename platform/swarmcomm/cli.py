@@ -141,7 +141,6 @@ def parse_agents(text: str) -> list[int]:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from swarmcomm.reproduce import Options, reproduce
-    from swarmcomm.runs.registry import load_sweep, unique_cells
 
     options = Options(
         budget=args.budget,
@@ -159,15 +158,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         train=not args.no_train,
         supplements=args.supplement,
     )
-    total = len(unique_cells(load_sweep("paper", args.seeds, args.budget)))
-    with make_sweep_display(total) as show:
+    with make_sweep_display() as show:  # its total follows the sweep being run
         path = reproduce(options, show, log=show.progress.console.print)
     print(path)
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from swarmcomm.runs.executors import LocalExecutor
+    from swarmcomm.runs.executors import make_executor
     from swarmcomm.runs.registry import load_sweep, unique_cells
     from swarmcomm.runs.sweep import run_sweep
 
@@ -178,12 +176,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         for cell in cells:
             print(f"  {cell.sweep:14s} {cell.variant:10s} seed {cell.seed}  key {cell.key}")
         return 0
-    if args.backend == "ray":
-        from swarmcomm.runs.executors import RayExecutor
-
-        executor = RayExecutor(args.ray_address, args.workers)
-    else:
-        executor = LocalExecutor(args.workers)
+    executor = make_executor(args.backend, args.ray_address, args.workers)
     try:
         with make_sweep_display(len(cells)) as show:
             counts = run_sweep(
@@ -201,7 +194,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 class make_sweep_display:
     """A rich progress bar: cells done / running / failed / pending and an ETA."""
 
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int | None = None) -> None:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
         self.progress = Progress(

@@ -106,12 +106,9 @@ def reproduce(
 
 
 def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
-    from swarmcomm.runs.executors import LocalExecutor, RayExecutor
+    from swarmcomm.runs.executors import make_executor
 
-    if options.backend == "ray":
-        executor = RayExecutor(options.ray_address, options.workers)
-    else:
-        executor = LocalExecutor(options.workers)
+    executor = make_executor(options.backend, options.ray_address, options.workers)
     try:
         counts = run_sweep(
             sweep, executor, options.tracking_uri, options.experiment, options.retries, show_sweep
@@ -215,6 +212,16 @@ def export_figures(
     return [*written, out / f"{SWEEP}-curves.csv", out / f"{SWEEP}-final.csv"]
 
 
+def final_frames(
+    runs: pd.DataFrame, histories: pd.DataFrame, tasks: list[str]
+) -> dict[str, pd.DataFrame]:
+    """`final_values` of the return and of the tasks' metrics, and ``trend`` of the return."""
+    metrics = ["return_mean"] + [m for task in tasks for m, _, _ in TASK_METRICS[task]]
+    finals = {m: final_values(runs, histories, m) for m in metrics}
+    finals["trend"] = final_trend(runs, histories)
+    return finals
+
+
 def report_blocks(
     client: MlflowClient,
     sweep: Sweep,
@@ -225,9 +232,7 @@ def report_blocks(
     options: Options,
 ) -> dict[str, str]:
     """The generated blocks of the report, by name."""
-    metrics = ["return_mean"] + [m for task in TASK_METRICS.values() for m, _, _ in task]
-    finals = {m: final_values(runs, histories, m) for m in metrics}
-    finals["trend"] = final_trend(runs, histories)
+    finals = final_frames(runs, histories, list(TASK_METRICS))
     blocks = {"setup": setup_text(client, sweep, runs, options)}
     for part in sweep.parts:
         blocks[f"final-{part}"] = final_table(
@@ -253,9 +258,7 @@ def supplement_blocks(
     blocks = {}
     for sweep, runs in zip(supplements, extra, strict=True):
         config = sweep.cells[0].config
-        metrics = ["return_mean"] + [m for m, _, _ in TASK_METRICS[config.task]]
-        finals = {m: final_values(runs, histories, m) for m in metrics}
-        finals["trend"] = final_trend(runs, histories)
+        finals = final_frames(runs, histories, [config.task])
         lines = [
             f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
             f"{config.episodes_per_iter} episodes, finished runs: "

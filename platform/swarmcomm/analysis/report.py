@@ -117,15 +117,12 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
     rows = []
     for (variant, agents), group in trained.groupby(["variant", "agents"], sort=False):
         values = group["return_mean"].to_numpy()
-        base = random[random.agents == agents]
-        base_return = float(base["return_mean"].iloc[0]) if len(base) else float("nan")
-        low, _ = bootstrap_ci(values)
         row = {
             "policy": f"{variant} (trained on 10)",
             "robots": int(agents),
             "seeds": len(values),
             "return (mean ± std)": f"{values.mean():.1f} ± {values.std(ddof=0):.1f}",
-            "beats random": "yes" if low > base_return else "no",
+            "beats random": "yes" if _beats_random(group, random) else "no",
         }
         for metric, title, fmt in metrics:
             row[title] = fmt.format(group[metric].mean())
@@ -148,12 +145,15 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
 
 def beats_random_everywhere(trained: pd.DataFrame, random: pd.DataFrame) -> bool:
     """Does every trained variant's return CI (over seeds) lie above random at every size?"""
-    for (_, agents), group in trained.groupby(["variant", "agents"]):
-        low, _ = bootstrap_ci(group["return_mean"].to_numpy())
-        base = random[random.agents == agents]["return_mean"]
-        if not len(base) or not low > float(base.iloc[0]):
-            return False
-    return bool(len(trained))
+    groups = trained.groupby(["variant", "agents"])
+    return bool(len(trained)) and all(_beats_random(group, random) for _, group in groups)
+
+
+def _beats_random(group: pd.DataFrame, random: pd.DataFrame) -> bool:
+    """One variant at one size: the bootstrap CI of its mean return lies above random's."""
+    base = random[random.agents == group["agents"].iloc[0]]["return_mean"]
+    low, _ = bootstrap_ci(group["return_mean"].to_numpy())
+    return bool(len(base)) and low > float(base.iloc[0])
 
 
 def duration(seconds: float) -> str:

@@ -71,3 +71,12 @@ class RayExecutor:
     def shutdown(self) -> None:
         if self._started_here:
             self._ray.shutdown()
+
+
+def make_executor(
+    backend: str = "local", address: str | None = None, workers: int | None = None
+) -> "LocalExecutor | RayExecutor":
+    """The executor for ``--backend local|ray`` (``address``: an existing Ray cluster)."""
+    if backend == "ray":
+        return RayExecutor(address, workers)
+    return LocalExecutor(workers)
