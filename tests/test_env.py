@@ -5,12 +5,21 @@ from swarmcomm import make_env
 from swarmcomm.protocols import PROTOCOLS, neighbor_histogram_2d
 from swarmcomm.tasks import edge_reward, link_reward
 
-OBS_SIZES = {"sensor": 9, "d": 9 + 4, "b": 9 + 8, "1d": 9 + 12, "2d": 9 + 32, "2dsp": 9 + 2 * 37}
+OBS_SIZES = {
+    "sensor": 9,
+    "d": 9 + 4,
+    "b": 9 + 8,
+    "1d": 9 + 12,
+    "2d": 9 + 32,
+    "2dsp": 9 + 2 * 37,
+    "2dsp-count": 9 + 2 * 37 + 32,
+    "2dsp-nopath": 9 + 2 * 37,
+}
 
 
 @pytest.mark.parametrize("protocol", list(PROTOCOLS))
 def test_observation_shapes_for_every_protocol(protocol):
-    task = "link" if protocol == "2dsp" else "edge"
+    task = "link" if PROTOCOLS[protocol].needs_points else "edge"
     env = make_env(task, protocol, history=3, n_envs=2, n_agents=7)
     obs = env.reset()
     assert obs.shape == (2, 7, 3, 2 + OBS_SIZES[protocol])

@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from swarmcomm.protocols import HistogramConfig, Protocol, get_protocol
-from swarmcomm.protocols.registry import N_POINTS
+from swarmcomm.protocols.registry import N_POINTS, encode_path_length, shortest_paths
 from swarmcomm.sim import COLIAS, SwarmWorld, random_placement
 from swarmcomm.sim.scene import Scene
 from swarmcomm.sim.sensors import ir_readings
@@ -70,7 +70,7 @@ class SwarmEnv:
     episodes: ``env_ids``, ``return`` (undiscounted sum of rewards), ``length`` and the task's
     metrics averaged over the steps; ``info["final_obs"]`` holds their last observations
     ``[len(env_ids), n_agents, history, act_dim + obs_dim]`` (episodes end by a time limit, so
-    a learner may bootstrap from them).
+    a learner may bootstrap from them) and ``info["final_state"]`` their `global_state` rows.
     """
 
     def __init__(self, config: EnvConfig, auto_reset: bool = True) -> None:
@@ -125,6 +125,40 @@ class SwarmEnv:
         """Per-robot observation shape ``(history, act_dim + obs_dim)``."""
         return (self.config.history, self.pair_dim)
 
+    @property
+    def state_dim(self) -> int:
+        """Size of `global_state`: 4 per robot, 2 per point, 1 per robot and point."""
+        n, p = self.n_agents, self.task.n_points
+        return 4 * n + 2 * p + n * p
+
+    def global_state(self) -> np.ndarray:
+        """The whole arena as one vector, for a centralized critic: ``[n_envs, state_dim]``.
+
+        Per robot (in index order) its pose ``x / L, y / L, cos(phi), sin(phi)`` (L the arena
+        side); then each point ``x / L, y / L``; then, per robot and point, the encoded
+        shortest-path length over the communication graph (see `encode_path_length`). No robot
+        sees this: it is for learners that train decentralized policies with a central value.
+        """
+        if self.scene is None:
+            raise RuntimeError("call reset() before global_state()")
+        size = self.config.arena_size
+        poses = np.concatenate(
+            [
+                self.scene.positions / size,
+                np.cos(self.scene.angles)[..., None],
+                np.sin(self.scene.angles)[..., None],
+            ],
+            axis=-1,
+        ).reshape(self.n_envs, -1)
+        parts = [poses]
+        if self.task.n_points:
+            lengths = shortest_paths(self.scene, self.config.radius)
+            parts += [
+                (self.points / size).reshape(self.n_envs, -1),
+                encode_path_length(lengths, self.config.radius).reshape(self.n_envs, -1),
+            ]
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
     def seed(self, seed: int) -> None:
         """Restart the random stream (placements of later resets)."""
         self.rng = np.random.default_rng(seed)
@@ -173,6 +207,7 @@ class SwarmEnv:
             finished = np.flatnonzero(done)
             info["episode"] = self._episode_summary(finished)
             info["final_obs"] = self._history[finished].copy()
+            info["final_state"] = self.global_state()[finished]
             if self.auto_reset:
                 self._start_episodes(finished)
         return self._history.copy(), reward.astype(np.float32), done, info

@@ -70,3 +70,28 @@ def test_partition_holds_minimum_announced_path_per_cell(rng):
             db, bb = min(int(d / radius * 4), 3), min(int((bearing + np.pi) / (2 * np.pi) * 8), 7)
             expected[a, :, db, bb] = np.minimum(expected[a, :, db, bb], lengths[b])
     np.testing.assert_array_equal(partition, expected)
+
+
+def test_2dsp_variants_extend_2dsp_without_changing_it(rng):
+    from swarmcomm import make_env
+    from swarmcomm.protocols.registry import NO_PATH_CODE
+
+    envs = {
+        name: make_env("link", name, history=1, n_envs=4, n_agents=12, seed=7)
+        for name in ("2dsp", "2dsp-count", "2dsp-nopath", "2d")
+    }
+    actions = rng.uniform(-1, 1, (4, 12, 2))
+    obs = {}
+    for name, env in envs.items():
+        env.reset()
+        obs[name] = env.step(actions)[0][:, :, -1, 2 + 9 :].reshape(48, -1)
+    base, counts = obs["2dsp"], obs["2d"]
+    np.testing.assert_array_equal(obs["2dsp-count"], np.concatenate([base, counts], axis=1))
+    # nopath: per point, cells that hold a neighbour but no path are -1, the rest as in 2dsp.
+    cells = base.reshape(48, 2, 37)[:, :, :32]
+    marked = obs["2dsp-nopath"].reshape(48, 2, 37)
+    occupied = counts[:, None, :] > 0
+    expected = np.where(occupied & (cells == 0), NO_PATH_CODE, cells)
+    np.testing.assert_array_equal(marked[:, :, :32], expected)
+    np.testing.assert_array_equal(marked[:, :, 32:], base.reshape(48, 2, 37)[:, :, 32:])
+    assert (marked == NO_PATH_CODE).any() and (marked[:, :, :32] > 0).any()

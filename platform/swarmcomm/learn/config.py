@@ -4,6 +4,9 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from swarmcomm.env import EnvConfig
 
+CRITICS = ("local", "central")
+OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -15,6 +18,11 @@ class TrainConfig:
     ``head_hidden`` -> 2 wheel means; tanh activations; state-independent log-std.
     TRPO defaults follow the authors' later code (max_kl 0.01, cg_iters 10, cg_damping 0.1,
     gamma 0.99, lambda 0.98, 5 value epochs).
+
+    Departures from the paper, each off by default (see REPRODUCTION.md, "What makes the link
+    task learnable"): ``critic = "central"`` (a value of the arena's global state; the policy
+    stays decentralized), ``obs_norm`` (running standardization of the policy's and value's
+    inputs), ``skip_unrewarded`` (no policy step on a batch without a single nonzero reward).
     """
 
     task: str = "edge"
@@ -51,6 +59,10 @@ class TrainConfig:
     value_lr: float = 1e-3
     value_epochs: int = 5
     value_minibatch: int = 4096
+    critic: str = "local"  # "local": V(robot history), as in the paper; "central": V(arena state)
+    # departures for sparse rewards (off = the paper)
+    obs_norm: bool = False
+    skip_unrewarded: bool = False
     # bookkeeping
     checkpoint_every: int = 10
     torch_threads: int = 1
@@ -87,6 +99,11 @@ class TrainConfig:
             value = getattr(self, name)
             if not 0 < value <= 1:
                 raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+        if self.critic not in CRITICS:
+            raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {self.critic!r}")
+        for name in ("obs_norm", "skip_unrewarded"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.cg_damping < 0:
             raise ValueError(f"cg_damping must be >= 0, got {self.cg_damping!r}")
 

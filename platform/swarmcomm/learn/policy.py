@@ -7,6 +7,10 @@ pair_embedding``, tanh); the ``history`` embeddings are concatenated and a third
 means of the two wheel actions of a Gaussian with a state-independent log-std; the value network
 has the same shape with its own parameters and one output. One parameter set serves every robot,
 so the parameter count does not depend on the swarm size, and robots are treated alike.
+
+Optionally (a departure from the paper, ``obs_norm``) each pair is standardized with running
+statistics held as buffers (identity by default) before the shared layers. `CentralValueNet` is
+the other departure: a value of the arena's global state instead of a robot's history.
 """
 
 import torch
@@ -27,6 +31,9 @@ class HistoryNet(nn.Module):
     ) -> None:
         super().__init__()
         self.history, self.pair_dim = history, pair_dim
+        self.register_buffer("input_mean", torch.zeros(pair_dim))
+        self.register_buffer("input_std", torch.ones(pair_dim))
+        self.register_buffer("input_clip", torch.tensor(float("inf")))
         self.pair_encoder = nn.Sequential(
             nn.Linear(pair_dim, pair_hidden),
             nn.Tanh(),
@@ -39,8 +46,19 @@ class HistoryNet(nn.Module):
             nn.Linear(head_hidden, out_dim),
         )
 
+    def set_input_statistics(self, mean: torch.Tensor, std: torch.Tensor, clip: float) -> None:
+        """Standardize pairs as ``clamp((pair - mean) / std, -clip, clip)`` from now on."""
+        self.input_mean.copy_(mean)
+        self.input_std.copy_(std)
+        self.input_clip.fill_(clip)
+
+    def encode(self, pairs: torch.Tensor) -> torch.Tensor:
+        """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
+        z = ((pairs - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
+        return self.pair_encoder(z)
+
     def forward(self, histories: torch.Tensor) -> torch.Tensor:
-        embedded = self.pair_encoder(histories)  # [..., H, E]
+        embedded = self.encode(histories)  # [..., H, E]
         return self.head(embedded.flatten(start_dim=-2))
 
     def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
@@ -56,8 +74,8 @@ class HistoryNet(nn.Module):
             ``[T, B, out_dim]``, equal to ``forward`` on the zero-padded windows.
         """
         steps = pairs.shape[0]
-        embedded = self.pair_encoder(pairs)  # [T, B, E]
-        padding = self.pair_encoder(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
+        embedded = self.encode(pairs)  # [T, B, E]
+        padding = self.encode(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
         padded = torch.cat([padding[: self.history - 1], embedded])  # [T + H - 1, B, E]
         windows = [padded[k : k + steps] for k in range(self.history)]  # oldest first
         return self.head(torch.cat(windows, dim=-1))
@@ -97,13 +115,37 @@ class HistoryPolicy(nn.Module):
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
 
 
-class ValueNet(nn.Module):
-    """State-value estimate ``V(h)`` of a robot's history, ``[..., H, D] -> [...]``.
+class StandardizedValue(nn.Module):
+    """A value network that predicts returns standardized.
 
-    Returns are large (hundreds for the edge task), so the network predicts them standardized:
-    ``V = net(h) * target_std + target_mean``, the statistics being those of the latest batch of
-    returns it was fitted to (buffers, saved with the state dict).
+    Returns are large (hundreds for the edge task), so ``V = net(x) * target_std + target_mean``,
+    the statistics being those of the latest batch of returns it was fitted to (buffers, saved
+    with the state dict). Subclasses define `normalized` (one input) and
+    `normalized_trajectories` (whole trajectories ``[T, B, ...] -> [T, B]``).
     """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.register_buffer("target_mean", torch.zeros(()))
+        self.register_buffer("target_std", torch.ones(()))
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        return self._denormalize(self.normalized(inputs))
+
+    def trajectories(self, inputs: torch.Tensor) -> torch.Tensor:
+        """V for whole trajectories ``[T, B, ...] -> [T, B]``."""
+        return self._denormalize(self.normalized_trajectories(inputs))
+
+    def set_target_statistics(self, returns: torch.Tensor) -> None:
+        self.target_mean.copy_(returns.mean())
+        self.target_std.copy_(returns.std().clamp_min(1e-6))
+
+    def _denormalize(self, output: torch.Tensor) -> torch.Tensor:
+        return output * self.target_std + self.target_mean
+
+
+class ValueNet(StandardizedValue):
+    """State-value estimate ``V(h)`` of a robot's history, ``[..., H, D] -> [...]``."""
 
     def __init__(
         self,
@@ -115,26 +157,38 @@ class ValueNet(nn.Module):
     ) -> None:
         super().__init__()
         self.net = HistoryNet(history, pair_dim, 1, pair_hidden, pair_embedding, head_hidden)
-        self.register_buffer("target_mean", torch.zeros(()))
-        self.register_buffer("target_std", torch.ones(()))
 
-    def forward(self, histories: torch.Tensor) -> torch.Tensor:
-        return self._denormalize(self.net(histories).squeeze(-1))
-
-    def trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
-        """V for whole trajectories ``[T, B, D] -> [T, B]``."""
-        return self._denormalize(self.normalized_trajectories(pairs))
+    def normalized(self, histories: torch.Tensor) -> torch.Tensor:
+        return self.net(histories).squeeze(-1)
 
     def normalized_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
-        """The standardized prediction the network is trained on, ``[T, B]``."""
+        """The standardized prediction the network is trained on, ``[T, B, D] -> [T, B]``."""
         return self.net.forward_trajectories(pairs).squeeze(-1)
 
-    def set_target_statistics(self, returns: torch.Tensor) -> None:
-        self.target_mean.copy_(returns.mean())
-        self.target_std.copy_(returns.std().clamp_min(1e-6))
 
-    def _denormalize(self, output: torch.Tensor) -> torch.Tensor:
-        return output * self.target_std + self.target_mean
+class CentralValueNet(StandardizedValue):
+    """A centralized critic: ``V(s)`` of an arena's global state ``[..., G] -> [...]``.
+
+    The state is `SwarmEnv.global_state` (every robot's pose, the points, the shortest paths).
+    All robots of an arena share its reward, so they share this value; the policy stays
+    decentralized and never sees ``s``.
+    """
+
+    def __init__(self, state_dim: int, hidden: int = 128, head_hidden: int = 64) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Linear(state_dim, hidden),
+            nn.Tanh(),
+            nn.Linear(hidden, head_hidden),
+            nn.Tanh(),
+            nn.Linear(head_hidden, 1),
+        )
+
+    def normalized(self, states: torch.Tensor) -> torch.Tensor:
+        return self.net(states).squeeze(-1)
+
+    def normalized_trajectories(self, states: torch.Tensor) -> torch.Tensor:
+        return self.normalized(states)
 
 
 def log_prob(dist: torch.distributions.Normal, actions: torch.Tensor) -> torch.Tensor:

@@ -12,10 +12,10 @@ import numpy as np
 import torch
 
 from swarmcomm.env import SwarmEnv
-from swarmcomm.learn.config import TrainConfig
+from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.gae import gae
-from swarmcomm.learn.policy import HistoryPolicy, ValueNet
-from swarmcomm.learn.trpo import Batch, explained_variance, fit_value, trpo_step
+from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
+from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
 
 
 @dataclass
@@ -28,6 +28,38 @@ class Rollout:
     final_histories: np.ndarray  # [M, N, H, D] float32
     episode_returns: np.ndarray  # [M]
     episode_metrics: dict[str, np.ndarray]  # name -> [M], per-step averages
+    states: np.ndarray | None = None  # [T, M, G] global states (centralized critic only)
+    final_states: np.ndarray | None = None  # [M, G]
+
+
+class RunningMoments:
+    """Running mean and variance of ``[n, D]`` samples (Chan et al.'s parallel update)."""
+
+    def __init__(self, dim: int) -> None:
+        self.count = 0.0
+        self.mean = torch.zeros(dim, dtype=torch.float64)
+        self.var = torch.ones(dim, dtype=torch.float64)
+
+    def update(self, samples: torch.Tensor) -> None:
+        samples = samples.double()
+        n = samples.shape[0]
+        mean, var = samples.mean(0), samples.var(0, unbiased=False)
+        total = self.count + n
+        delta = mean - self.mean
+        m2 = self.var * self.count + var * n + delta**2 * self.count * n / total
+        self.mean = self.mean + delta * n / total
+        self.var = m2 / total
+        self.count = total
+
+    @property
+    def std(self) -> torch.Tensor:
+        return self.var.sqrt().clamp_min(1e-4)
+
+    def state_dict(self) -> dict:
+        return {"count": self.count, "mean": self.mean, "var": self.var}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.count, self.mean, self.var = float(state["count"]), state["mean"], state["var"]
 
 
 class Trainer:
@@ -47,7 +79,12 @@ class Trainer:
         self.policy = HistoryPolicy(
             history, pair_dim, self.env.act_dim, init_log_std=config.init_log_std, **sizes
         )
-        self.value = ValueNet(history, pair_dim, **sizes)
+        self.value: StandardizedValue = (
+            CentralValueNet(self.env.state_dim, config.pair_hidden, config.head_hidden)
+            if config.critic == "central"
+            else ValueNet(history, pair_dim, **sizes)
+        )
+        self.input_moments = RunningMoments(pair_dim) if config.obs_norm else None
         self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.iteration = 0
@@ -72,17 +109,23 @@ class Trainer:
                 k: np.concatenate([r.episode_metrics[k] for r in rounds])
                 for k in rounds[0].episode_metrics
             },
+            states=_concat_or_none([r.states for r in rounds], axis=1),
+            final_states=_concat_or_none([r.final_states for r in rounds], axis=0),
         )
 
     def _collect_round(self) -> Rollout:
         env, steps = self.env, self.config.episode_steps
+        central = self.config.critic == "central"
         obs = env.reset()
         histories = np.empty((steps, *obs.shape), dtype=np.float32)
         actions = np.empty((steps, env.n_envs, env.n_agents, env.act_dim), dtype=np.float32)
         rewards = np.empty((steps, env.n_envs), dtype=np.float32)
+        states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
         std = self.policy.log_std.detach().exp()
         for t in range(steps):
             histories[t] = obs
+            if central:
+                states[t] = env.global_state()
             with torch.no_grad():
                 mean = self.policy.mean_action(torch.from_numpy(obs))
                 noise = torch.randn(mean.shape, generator=self.generator)
@@ -94,7 +137,17 @@ class Trainer:
         episode = info["episode"]
         metrics = {name: episode[name] for name in env.task.metric_names}
         self.env_steps += steps * env.n_envs
-        return Rollout(histories, actions, rewards, info["final_obs"], episode["return"], metrics)
+        final_states = info["final_state"] if central else None
+        return Rollout(
+            histories,
+            actions,
+            rewards,
+            info["final_obs"],
+            episode["return"],
+            metrics,
+            states,
+            final_states,
+        )
 
     # -- learning ---------------------------------------------------------------------------
     def update(self, rollout: Rollout) -> dict[str, float]:
@@ -104,9 +157,9 @@ class Trainer:
         pairs = torch.from_numpy(rollout.histories[:, :, :, -1]).reshape(
             n_steps, -1, self.env.pair_dim
         )
-        with torch.no_grad():
-            values = self.value.trajectories(pairs)  # [T, B]
-            last_values = self.value(torch.from_numpy(rollout.final_histories)).reshape(-1)
+        if self.input_moments is not None:
+            self._update_input_statistics(pairs)
+        value_inputs, values, last_values = self._values(rollout, pairs)
         rewards = torch.from_numpy(rollout.rewards).repeat_interleave(n_agents, dim=1)
         advantages, returns = gae(rewards, values, last_values, cfg.gamma, cfg.gae_lambda)
         ev = explained_variance(values.reshape(-1), returns.reshape(-1))
@@ -114,21 +167,30 @@ class Trainer:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
         actions = torch.from_numpy(rollout.actions).reshape(n_steps, -1, self.env.act_dim)
         batch = Batch(pairs, actions, advantages, returns)
-        stats = trpo_step(
-            self.policy,
-            batch,
-            cfg.max_kl,
-            cfg.cg_iters,
-            cfg.cg_damping,
-            cfg.fvp_subsample,
-            cfg.line_search_steps,
-            cfg.line_search_backtrack,
-            self.generator,
-        )
+        rewarded = float((rollout.rewards != 0).mean())
+        skipped = cfg.skip_unrewarded and rewarded == 0
+        if skipped:
+            with torch.no_grad():
+                entropy = self.policy.trajectory_distribution(pairs).entropy().sum(-1).mean()
+            stats = TRPOStats(0.0, float(entropy), 0.0, 0, False)
+        else:
+            stats = trpo_step(
+                self.policy,
+                batch,
+                cfg.max_kl,
+                cfg.cg_iters,
+                cfg.cg_damping,
+                cfg.fvp_subsample,
+                cfg.line_search_steps,
+                cfg.line_search_backtrack,
+                self.generator,
+            )
+        if cfg.critic == "central":  # one value per arena: its robots share the return
+            returns = returns[:, ::n_agents]
         value_loss = fit_value(
             self.value,
             self.optimizer,
-            pairs,
+            value_inputs,
             returns,
             cfg.value_epochs,
             cfg.value_minibatch,
@@ -137,12 +199,39 @@ class Trainer:
         return {
             "kl": stats.kl,
             "entropy": stats.entropy,
+            "policy_std": float(self.policy.log_std.detach().exp().mean()),
             "surrogate_gain": stats.surrogate_gain,
             "line_search_steps": float(stats.line_search_steps),
             "step_accepted": float(stats.step_accepted),
+            "update_skipped": float(skipped),
+            "rewarded_fraction": rewarded,
             "value_loss": value_loss,
             "explained_variance": ev,
         }
+
+    def _values(
+        self, rollout: Rollout, pairs: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The value's inputs, its values ``[T, B]`` and bootstrap values ``[B]`` per robot."""
+        n_agents = self.env.n_agents
+        with torch.no_grad():
+            if self.config.critic == "central":
+                states = torch.from_numpy(rollout.states)  # [T, M, G]
+                values = self.value.trajectories(states).repeat_interleave(n_agents, dim=1)
+                last = self.value(torch.from_numpy(rollout.final_states))
+                return states, values, last.repeat_interleave(n_agents)
+            values = self.value.trajectories(pairs)
+            last = self.value(torch.from_numpy(rollout.final_histories)).reshape(-1)
+            return pairs, values, last
+
+    def _update_input_statistics(self, pairs: torch.Tensor) -> None:
+        """Fold this batch into the running input moments; both networks standardize with them."""
+        self.input_moments.update(pairs.reshape(-1, pairs.shape[-1]))
+        mean = self.input_moments.mean.float()
+        std = self.input_moments.std.float()
+        self.policy.net.set_input_statistics(mean, std, OBS_NORM_CLIP)
+        if isinstance(self.value, ValueNet):
+            self.value.net.set_input_statistics(mean, std, OBS_NORM_CLIP)
 
     def iterate(self) -> dict[str, float]:
         """One learning iteration; returns its metrics (logged with step = iteration)."""
@@ -189,6 +278,7 @@ class Trainer:
             "optimizer": self.optimizer.state_dict(),
             "torch_generator": self.generator.get_state(),
             "env_rng": self.env.rng.bit_generator.state,
+            **({"input_moments": self.input_moments.state_dict()} if self.input_moments else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -199,6 +289,12 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.generator.set_state(state["torch_generator"])
         self.env.rng.bit_generator.state = state["env_rng"]
+        if self.input_moments is not None:
+            self.input_moments.load_state_dict(state["input_moments"])
+
+
+def _concat_or_none(arrays: list[np.ndarray | None], axis: int) -> np.ndarray | None:
+    return None if arrays[0] is None else np.concatenate(arrays, axis=axis)
 
 
 def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
-from swarmcomm.learn.policy import HistoryPolicy, ValueNet, log_prob
+from swarmcomm.learn.policy import HistoryPolicy, StandardizedValue, log_prob
 
 
 def conjugate_gradient(
@@ -178,19 +178,20 @@ def trpo_step(
 
 
 def fit_value(
-    value: ValueNet,
+    value: StandardizedValue,
     optimizer: torch.optim.Optimizer,
-    pairs: torch.Tensor,
+    inputs: torch.Tensor,
     returns: torch.Tensor,
     epochs: int,
     minibatch: int,
     generator: torch.Generator | None = None,
 ) -> float:
-    """Regress V(h) on the returns with Adam over minibatches of whole trajectories.
+    """Regress V on the returns with Adam over minibatches of whole trajectories.
 
     Args:
-        pairs: ``[T, B, D]``; returns: ``[T, B]``; minibatch: samples per Adam step (rounded to
-            whole trajectories).
+        inputs: ``[T, B, ...]`` what the value reads (robots' pairs ``[T, B, D]``, or arenas'
+            global states ``[T, B, G]`` for a centralized critic); returns: ``[T, B]``;
+            minibatch: samples per Adam step (rounded to whole trajectories).
     Returns:
         the mean squared error of the last epoch, in units of the returns squared.
     """
@@ -204,7 +205,7 @@ def fit_value(
         total = 0.0
         for start in range(0, n, per_batch):
             index = order[start : start + per_batch]
-            prediction = value.normalized_trajectories(pairs[:, index])
+            prediction = value.normalized_trajectories(inputs[:, index])
             loss = ((prediction - targets[:, index]) ** 2).mean()
             optimizer.zero_grad()
             loss.backward()

@@ -8,7 +8,10 @@ encodings (all float, fixed size whatever the number of neighbours):
 - a shortest-path length ``L`` is encoded as ``1 / (1 + L / radius)``: 1 at the point, falling with
   the path length, and exactly 0 for "no path" (``L = inf``) and for empty cells;
 - the robot's own view of a point is ``[visible, distance / radius, cos(bearing), sin(bearing)]``,
-  all zero when the point is farther than ``radius``.
+  all zero when the point is farther than ``radius``;
+- ``2dsp-nopath`` marks a cell whose neighbours have no path with ``NO_PATH_CODE`` (-1), so "a
+  neighbour without a path" differs from "no neighbour" (0); ``2dsp-count`` appends the 2d count
+  histogram to the 2dsp features. Both are departures from the paper, under names of their own.
 """
 
 from collections.abc import Callable
@@ -137,19 +140,39 @@ def _own_point_view(scene: Scene, radius: float) -> np.ndarray:
     return np.where(visible[..., None], view, 0.0)
 
 
-def _shortest_path_features(scene: Scene, config: HistogramConfig) -> np.ndarray:
+def _shortest_path_features(
+    scene: Scene, config: HistogramConfig, mark_no_path: bool = False
+) -> np.ndarray:
+    """Per point: the partition's encoded cells, the own view (4) and the own path length (1).
+
+    With ``mark_no_path``, occupied cells whose neighbours all lack a path hold ``NO_PATH_CODE``.
+    """
     lengths = shortest_paths(scene, config.radius)
     partition = shortest_path_partition(
         scene.pairs, scene.angles, lengths, config.radius, config.n_distance, config.n_bearing
     )
     n_robots, n_points = lengths.shape
     cells = encode_path_length(partition, config.radius).reshape(n_robots, n_points, -1)
+    if mark_no_path:
+        occupied = _joint_features(scene, config)[:, None, :] > 0
+        cells = np.where(occupied & (cells == 0), NO_PATH_CODE, cells)
     own = encode_path_length(lengths, config.radius)[..., None]
     per_point = np.concatenate([cells, _own_point_view(scene, config.radius), own], axis=-1)
     return per_point.reshape(n_robots, -1)
 
 
+def _shortest_path_no_path_features(scene: Scene, config: HistogramConfig) -> np.ndarray:
+    return _shortest_path_features(scene, config, mark_no_path=True)
+
+
+def _shortest_path_count_features(scene: Scene, config: HistogramConfig) -> np.ndarray:
+    return np.concatenate(
+        [_shortest_path_features(scene, config), _joint_features(scene, config)], axis=1
+    )
+
+
 N_POINTS = 2  # the link task's two points; the 2dsp size depends on it
+NO_PATH_CODE = -1.0  # 2dsp-nopath: a cell with neighbours, none of which has a path
 
 register_protocol(Protocol("sensor", "IR readings only (no histogram)", lambda c: 0, _no_features))
 register_protocol(
@@ -173,6 +196,24 @@ register_protocol(
         "per point: distance x bearing cells holding the neighbours' shortest paths, plus own view",
         lambda c: N_POINTS * (c.n_cells + 5),
         _shortest_path_features,
+        needs_points=True,
+    )
+)
+register_protocol(
+    Protocol(
+        "2dsp-count",
+        "2dsp plus the 2d count histogram (a departure: the paper's 2dsp drops the counts)",
+        lambda c: N_POINTS * (c.n_cells + 5) + c.n_cells,
+        _shortest_path_count_features,
+        needs_points=True,
+    )
+)
+register_protocol(
+    Protocol(
+        "2dsp-nopath",
+        "2dsp with cells of neighbours without a path marked -1 (a departure: the paper's is 0)",
+        lambda c: N_POINTS * (c.n_cells + 5),
+        _shortest_path_no_path_features,
         needs_points=True,
     )
 )

@@ -11,11 +11,13 @@ An experiment file ``experiments/NAME.toml`` either lists grid axes::
     history = [2]
     [overrides]               # optional: fixed values for every cell
     max_kl = 0.02
+    [arms.logstd0]            # optional: named variants, each a table of its own settings
+    init_log_std = 0.0        # (an empty table is the defaults); arms x grid values x seeds
 
 or includes other sweeps: ``include = ["edge-history", "edge-obs"]``.
 
-A cell is one training run: the resolved config (defaults < budget < overrides < grid values <
-seed) and its run key, a stable hash of that config. Cells with the same key are the same
+A cell is one training run: the resolved config (defaults < budget < overrides < arm < grid
+values < seed) and its run key, a stable hash of that config. Cells with the same key are the same
 training, whichever sweeps they belong to.
 """
 
@@ -29,7 +31,7 @@ from pathlib import Path
 
 from swarmcomm.learn import BUDGETS, TrainConfig, budget
 
-TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "include")
+TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "arms", "include")
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
     "task": "",
@@ -124,8 +126,8 @@ def _load(name: str, seeds: int | None, budget_name: str | None, stack: tuple[st
 
 
 def _load_include(path, name, description, data, seeds, budget_name, stack) -> Sweep:
-    if "grid" in data:
-        raise ExperimentError(f"{path}: give either 'include' or 'grid', not both")
+    if "grid" in data or "arms" in data:
+        raise ExperimentError(f"{path}: give either 'include' or 'grid'/'arms', not both")
     include = data["include"]
     if not isinstance(include, list) or not include or not all(isinstance(i, str) for i in include):
         raise ExperimentError(f"{path}: field 'include' must be a non-empty list of sweep names")
@@ -136,9 +138,10 @@ def _load_include(path, name, description, data, seeds, budget_name, stack) -> S
 
 def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
     config_fields = {f.name for f in fields(TrainConfig)} - {"seed"}
-    grid = data.get("grid")
-    if not isinstance(grid, dict) or not grid:
-        raise ExperimentError(f"{path}: field 'grid' is missing or empty")
+    grid = data.get("grid", {})
+    arms = _arms(path, data, config_fields)
+    if not isinstance(grid, dict) or not (grid or arms):
+        raise ExperimentError(f"{path}: field 'grid' is missing or empty (and no 'arms')")
     for axis, values in grid.items():
         if axis not in config_fields:
             raise ExperimentError(
@@ -167,17 +170,35 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
 
     varying = [axis for axis, values in grid.items() if len(values) > 1]
     cells = []
-    for combo in itertools.product(*grid.values()):
+    for arm, combo in itertools.product(arms or {"": {}}, itertools.product(*grid.values())):
         values = dict(zip(grid, combo, strict=True))
-        variant = "-".join(f"{SHORT_NAMES.get(a, a)}{values[a]}" for a in varying) or "default"
+        names = [arm] if arm else []
+        names += [f"{SHORT_NAMES.get(a, a)}{values[a]}" for a in varying]
+        variant = "-".join(names) or "default"
         for seed in range(n_seeds):
-            settings = {**budget(chosen_budget), **overrides, **values, "seed": seed}
+            settings = {**budget(chosen_budget), **overrides, **arms.get(arm, {}), **values}
+            settings["seed"] = seed
             try:
                 config = TrainConfig().with_overrides(**settings)
             except (ValueError, TypeError) as error:
                 raise ExperimentError(f"{path}: cell {variant} (seed {seed}): {error}") from None
             cells.append(Cell(name, variant, seed, config, run_key(config)))
     return Sweep(name, description, tuple(cells), (name,))
+
+
+def _arms(path: Path, data: dict, config_fields: set[str]) -> dict[str, dict]:
+    """The file's named arms ``{name: {field: value}}`` (empty when it has none)."""
+    arms = data.get("arms", {})
+    if not isinstance(arms, dict) or not all(isinstance(a, dict) for a in arms.values()):
+        raise ExperimentError(f"{path}: field 'arms' must be a table of tables ([arms.NAME])")
+    for arm, settings in arms.items():
+        for field in settings:
+            if field not in config_fields:
+                raise ExperimentError(
+                    f"{path}: field 'arms.{arm}.{field}' is not a config field; "
+                    f"allowed: {', '.join(sorted(config_fields))}"
+                )
+    return arms
 
 
 def unique_cells(sweep: Sweep) -> list[Cell]:
