@@ -83,7 +83,8 @@ def test_skip_unrewarded_leaves_the_policy_alone_on_a_batch_without_reward(skip)
     before = [p.detach().clone() for p in trainer.policy.parameters()]
     metrics = trainer.iterate()
     assert metrics["rewarded_fraction"] == 0.0
-    unchanged = all(torch.equal(a, b) for a, b in zip(before, trainer.policy.parameters()))
+    after = trainer.policy.parameters()
+    unchanged = all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
     assert unchanged is skip
     assert metrics["update_skipped"] == float(skip)
     assert metrics["policy_std"] == pytest.approx(np.exp(LINK.init_log_std), rel=0.05)
