@@ -43,7 +43,39 @@ def test_overrides_of_seeds_and_budget_change_the_cells():
     assert smoke.cells[0].key != load_sweep("edge-history").cells[0].key
 
 
+def test_arms_are_named_variants_with_their_own_settings():
+    sweep = load_sweep("link-ablations")
+    variants = sweep.variants()
+    assert variants[:3] == ["faithful", "central", "combined"] and "ep8" in variants
+    by_variant = {c.variant: c.config for c in sweep.cells if c.seed == 0}
+    faithful = by_variant["faithful"]
+    assert (faithful.task, faithful.protocol, faithful.critic) == ("link", "2dsp", "local")
+    assert by_variant["central"].critic == "central"
+    assert by_variant["combined"].protocol == "2dsp-count"
+    assert by_variant["ep8"].iterations == 2 * faithful.iterations
+    # Equal experience within the comparison.
+    steps = {
+        v: c.iterations * c.episodes_per_iter * c.episode_steps for v, c in by_variant.items()
+    }
+    assert set(steps.values()) == {150 * 16 * 500}
+    assert len(sweep.cells) == 3 * len(variants)
+
+
+def test_arms_combine_with_grid_axes(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path))
+    (tmp_path / "mix.toml").write_text(
+        'budget = "smoke"\nseeds = 1\n[grid]\nhistory = [2, 4]\n'
+        "[arms.plain]\n[arms.wide]\nmax_kl = 0.02\n"
+    )
+    sweep = load_sweep("mix")
+    assert sweep.variants() == ["plain-h2", "plain-h4", "wide-h2", "wide-h4"]
+    assert [c.config.max_kl for c in sweep.cells] == [0.01, 0.01, 0.02, 0.02]
+
+
 BAD_FILES = [
+    ("[arms.x]\nwheels = 3\n", "arms.x.wheels"),
+    ("[arms]\nx = 3\n", "field 'arms'"),
+    ('include = ["smoke"]\n[arms.x]\n', "not both"),
     ('colour = "red"\n[grid]\ntask = ["edge"]\n', "unknown field"),
     ('[grid]\ntask = ["edge"]\nwheels = [3]\n', "grid.wheels"),
     ('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n', "allowed: sensor"),
