@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmcomm.env import make_env
+from swarmcomm.env import SwarmEnv, make_env
 from swarmcomm.protocols import PROTOCOLS
 from swarmcomm.render import write_gif
 from swarmcomm.runs.paths import results_dir
@@ -24,23 +24,54 @@ def smooth_random_actions(
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    env = make_env(args.task, args.protocol, args.history, n_agents=args.agents, seed=args.seed)
-    env.reset()
-    rng = np.random.default_rng(args.seed)
-    actions = np.zeros((1, env.n_agents, env.act_dim))
+    env, act, driver = demo_setup(args)
+    obs = env.reset()
     frames = [env.render(size=args.size)]
     total = 0.0
     for step in range(1, args.steps + 1):
-        actions = smooth_random_actions(rng, actions.shape, actions)
-        _, reward, _, _ = env.step(actions)
+        obs, reward, _, _ = env.step(act(obs))
         total += float(reward[0])
         if step % args.every == 0:
             frames.append(env.render(size=args.size))
-    out = args.out or results_dir() / f"demo-{args.task}-{args.protocol}-seed{args.seed}.gif"
+    name = f"{env.config.task}-{env.config.protocol}-seed{args.seed}"
+    if args.checkpoint:
+        name = f"{Path(args.checkpoint).stem}-seed{args.seed}"
+    out = args.out or results_dir() / f"demo-{name}.gif"
     path = write_gif(frames, Path(out), fps=args.fps)
-    print(f"return over {args.steps} steps (random smooth wheel commands): {total:.1f}")
+    print(f"return over {args.steps} steps ({driver}): {total:.1f}")
     print(path)
     return 0
+
+
+def demo_setup(args: argparse.Namespace):
+    """The demo's arena, its controller and the controller's name in words."""
+    if args.checkpoint:
+        import torch
+
+        from swarmcomm.runs.policies import load_policy_file
+
+        config, policy = load_policy_file(Path(args.checkpoint))
+        env = SwarmEnv(config.env_config(n_envs=1, n_agents=args.agents, seed=args.seed))
+
+        def mean_action(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return policy.mean_action(torch.from_numpy(obs)).numpy()
+
+        return env, mean_action, f"the policy's mean actions, {Path(args.checkpoint).name}"
+    env = make_env(args.task, args.protocol, args.history, n_agents=args.agents, seed=args.seed)
+    if args.controller == "chain":
+        from swarmcomm.learn.scripted import ChainController
+
+        return env, ChainController(env), "the scripted chain builder"
+    rng = np.random.default_rng(args.seed)
+    actions = np.zeros((1, env.n_agents, env.act_dim))
+
+    def smooth_random(obs: np.ndarray) -> np.ndarray:
+        nonlocal actions
+        actions = smooth_random_actions(rng, actions.shape, actions)
+        return actions
+
+    return env, smooth_random, "random smooth wheel commands"
 
 
 def progress_bar(console_progress):
@@ -115,16 +146,48 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from swarmcomm.learn import TrainConfig
+    from swarmcomm.learn.evaluate import evaluate_chain, evaluate_policy, evaluate_random
     from swarmcomm.runs import train as runs_train
 
     agents = parse_agents(args.agents)
-    rows = runs_train.evaluate_run(args.run_id, agents, args.episodes, args.tracking_uri)
+    sources = [bool(args.run_id), bool(args.checkpoint), bool(args.controller)]
+    if sum(sources) != 1:
+        raise ValueError("give exactly one of RUN_ID, --checkpoint PATH or --controller NAME")
+    if args.run_id:
+        rows = runs_train.evaluate_run(
+            args.run_id, agents, args.episodes, args.tracking_uri, args.seed
+        )
+    elif args.checkpoint:
+        from swarmcomm.runs.policies import load_policy_file
+
+        config, policy = load_policy_file(Path(args.checkpoint))
+        rows = [evaluate_policy(policy, config, n, args.episodes, args.seed) for n in agents]
+    else:
+        config = TrainConfig(task=args.task, protocol=args.protocol or default_protocol(args.task))
+        evaluate = evaluate_chain if args.controller == "chain" else evaluate_random
+        if args.controller == "chain" and config.task != "link":
+            raise ValueError(f"--controller chain needs --task link, got {config.task!r}")
+        rows = [evaluate(config, n, args.episodes, args.seed) for n in agents]
     names = list(rows[0])
     print("  ".join(f"{n:>12s}" for n in names))
     for row in rows:
         print(
             "  ".join(f"{row[n]:12.3f}" if n != "agents" else f"{int(row[n]):12d}" for n in names)
         )
+    return 0
+
+
+def default_protocol(task: str) -> str:
+    return "2dsp" if task == "link" else "2d"
+
+
+def cmd_export_policy(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.policies import export_policy
+
+    path = export_policy(args.run_id, Path(args.out), args.tracking_uri)
+    print(path)
+    print(path.with_suffix(".json"))
     return 0
 
 
@@ -418,6 +481,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--fps", type=int, default=10)
     demo.add_argument("--size", type=int, default=360, help="frame side in pixels")
     demo.add_argument("--out", default=None, help="GIF path (default: results/demo-*.gif)")
+    demo.add_argument(
+        "--checkpoint", metavar="PATH", help="a policy file: drive the robots with its mean actions"
+    )
+    demo.add_argument(
+        "--controller",
+        choices=["random", "chain"],
+        default="random",
+        help="without --checkpoint: smooth random commands, or the scripted chain (link task)",
+    )
     demo.set_defaults(func=cmd_demo)
 
     listing = sub.add_parser("list", help="show the tasks and protocols")
@@ -503,11 +575,30 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--tracking-uri")
     export.set_defaults(func=cmd_export)
 
-    evaluate = sub.add_parser("evaluate", help="run a trained policy on other swarm sizes")
-    evaluate.add_argument("run_id")
+    evaluate = sub.add_parser(
+        "evaluate", help="a trained policy, a policy file or a baseline controller on swarm sizes"
+    )
+    evaluate.add_argument("run_id", nargs="?", help="a run's final policy (logged to the run)")
+    evaluate.add_argument("--checkpoint", metavar="PATH", help="a policy file instead of a run")
+    evaluate.add_argument(
+        "--controller",
+        choices=["random", "chain"],
+        help="a baseline instead: uniformly random commands, or the scripted chain builder",
+    )
+    evaluate.add_argument("--task", default="link", choices=sorted(TASKS), help="for --controller")
+    evaluate.add_argument("--protocol", choices=list(PROTOCOLS), help="for --controller")
     evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
     evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("--seed", type=int, default=12345, help="placements of the episodes")
     evaluate.add_argument("--tracking-uri")
+
+    export_pol = sub.add_parser(
+        "export-policy", help="write a run's final policy to a small file (+ a JSON description)"
+    )
+    export_pol.add_argument("run_id")
+    export_pol.add_argument("--out", required=True, help="e.g. results/policies/link-2dsp.pt")
+    export_pol.add_argument("--tracking-uri")
+    export_pol.set_defaults(func=cmd_export_policy)
     evaluate.set_defaults(func=cmd_evaluate)
 
     reproduce = sub.add_parser(

@@ -54,9 +54,7 @@ def test_arms_are_named_variants_with_their_own_settings():
     assert by_variant["combined"].protocol == "2dsp-count"
     assert by_variant["ep8"].iterations == 2 * faithful.iterations
     # Equal experience within the comparison.
-    steps = {
-        v: c.iterations * c.episodes_per_iter * c.episode_steps for v, c in by_variant.items()
-    }
+    steps = {v: c.iterations * c.episodes_per_iter * c.episode_steps for v, c in by_variant.items()}
     assert set(steps.values()) == {150 * 16 * 500}
     assert len(sweep.cells) == 3 * len(variants)
 

@@ -1,4 +1,4 @@
-"""Run a trained policy (mean actions), or uniformly random actions, on other swarm sizes."""
+"""A trained policy (mean actions), random actions or a scripted controller on any swarm size."""
 
 from collections.abc import Callable
 
@@ -8,9 +8,12 @@ import torch
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.config import TrainConfig
 from swarmcomm.learn.policy import HistoryPolicy
+from swarmcomm.learn.scripted import ChainController
 
-# observations [n_envs, n_agents, obs_dim] -> wheel commands [n_envs, n_agents, 2]
+# observations [n_envs, n_agents, history, pair_dim] -> wheel commands [n_envs, n_agents, 2]
 Controller = Callable[[np.ndarray], np.ndarray]
+# a controller for an environment (scripted controllers read its global state)
+ControllerFactory = Callable[[SwarmEnv], Controller]
 
 
 def evaluate_policy(
@@ -26,7 +29,7 @@ def evaluate_policy(
         with torch.no_grad():
             return policy.mean_action(torch.from_numpy(obs)).numpy()
 
-    return evaluate_controller(mean_action, config, n_agents, episodes, seed)
+    return evaluate_controller(lambda env: mean_action, config, n_agents, episodes, seed)
 
 
 def evaluate_random(
@@ -38,11 +41,22 @@ def evaluate_random(
     def random_action(obs: np.ndarray) -> np.ndarray:
         return rng.uniform(-1.0, 1.0, size=(*obs.shape[:2], 2)).astype(np.float32)
 
-    return evaluate_controller(random_action, config, n_agents, episodes, seed)
+    return evaluate_controller(lambda env: random_action, config, n_agents, episodes, seed)
+
+
+def evaluate_chain(
+    config: TrainConfig, n_agents: int, episodes: int, seed: int = 12345
+) -> dict[str, float]:
+    """The same evaluation with the scripted chain builder (link task): an upper bound."""
+    return evaluate_controller(ChainController, config, n_agents, episodes, seed)
 
 
 def evaluate_controller(
-    act: Controller, config: TrainConfig, n_agents: int, episodes: int, seed: int = 12345
+    make_act: ControllerFactory,
+    config: TrainConfig,
+    n_agents: int,
+    episodes: int,
+    seed: int = 12345,
 ) -> dict[str, float]:
     """One batch of ``episodes`` parallel episodes of ``config``'s task with ``n_agents`` robots.
 
@@ -50,6 +64,7 @@ def evaluate_controller(
     averages, e.g. edges and too_close, or linked and link_quality).
     """
     env = SwarmEnv(config.env_config(n_envs=episodes, n_agents=n_agents, seed=seed))
+    act = make_act(env)
     obs = env.reset()
     for _ in range(config.episode_steps):
         obs, _, done, info = env.step(act(obs))
