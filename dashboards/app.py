@@ -40,12 +40,20 @@ PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
 RUN_METRICS = [
     "return_mean",
     "kl",
-    "entropy",
     "value_loss",
-    "explained_variance",
     "agent_steps_per_s",
     "line_search_steps",
     "surrogate_gain",
+]
+# Why a run does (not) learn: (metric, what it tells), per iteration.
+DIAGNOSTICS = [
+    (
+        "explained_variance",
+        "explained variance of the returns by the value (1 perfect, <= 0 no better than a mean)",
+    ),
+    ("rewarded_fraction", "fraction of the batch's arena-steps with a nonzero reward"),
+    ("entropy", "policy entropy (nats per robot-step; falls as the policy commits)"),
+    ("policy_std", "policy standard deviation of the wheel commands (mean over both wheels)"),
 ]
 
 
@@ -210,7 +218,8 @@ def page_run(uri: str) -> None:
         hide_index=True,
         height=420,
     )
-    history = metric_histories(client(uri), [run_id], tuple(RUN_METRICS))
+    diagnostics = [metric for metric, _ in DIAGNOSTICS]
+    history = metric_histories(client(uri), [run_id], (*RUN_METRICS, *diagnostics))
     right.subheader("Metrics")
     if history.empty:
         right.info("No metrics yet.")
@@ -219,6 +228,13 @@ def page_run(uri: str) -> None:
         for metric in [m for m in RUN_METRICS if m in wide]:
             right.caption(metric)
             right.line_chart(wide[metric], height=160)
+        st.subheader("Diagnostics")
+        columns = st.columns(2)
+        shown = [(m, text) for m, text in DIAGNOSTICS if m in wide]
+        for index, (metric, text) in enumerate(shown):
+            column = columns[index % 2]
+            column.caption(f"**{metric}**: {text}")
+            column.line_chart(wide[metric], height=160)
     evaluation = _artifact_json(uri, run_id, "evaluation.json")
     st.subheader("Evaluation across swarm sizes")
     if evaluation:

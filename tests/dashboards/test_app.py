@@ -81,6 +81,10 @@ def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
     assert not at.exception
     tables = [t.value for t in at.dataframe]
     assert any("agents" in t.columns and list(t["agents"]) == [3, 6] for t in tables)
+    assert "Diagnostics" in [h.value for h in at.subheader]
+    captions = " ".join(c.value for c in at.caption)
+    for metric in ("explained_variance", "rewarded_fraction", "entropy", "policy_std"):
+        assert f"**{metric}**" in captions, metric
 
 
 def load_sweep_run_ids() -> list[str]:
