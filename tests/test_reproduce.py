@@ -27,6 +27,18 @@ task = ["link"]
 protocol = ["2d", "2dsp"]
 history = [2]
 """
+TINY_ABLATION = """
+description = "link/2dsp, two arms, tiny"
+budget = "smoke"
+seeds = 2
+baseline = "plain"
+[overrides]
+task = "link"
+protocol = "2dsp"
+[arms.plain]
+[arms.central]
+critic = "central"
+"""
 
 
 def test_replace_blocks_keeps_the_prose_and_appends_missing_blocks():
@@ -51,12 +63,14 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
     experiments = shutil.copytree(EXPERIMENTS, tmp_path / "experiments")
     (experiments / "tiny-link.toml").write_text(TINY_LINK)
+    (experiments / "tiny-ablation.toml").write_text(TINY_ABLATION)
     monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
     args += ["--figures", str(figures), "--supplement", "tiny-link"]
+    args += ["--supplement", "tiny-ablation"]
     assert main(args) == 0
 
     text = report.read_text()
@@ -80,6 +94,17 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     supplement = table_rows(text, "final-tiny-link")
     assert [row[0] for row in supplement[:2]] == ["2d", "2dsp"]
     assert supplement[-1][1] == "2dsp beats 2d"  # its claims table follows its final table
+    ablation = table_rows(text, "ablation-tiny-ablation")
+    assert [(row[0], row[1], row[2]) for row in ablation] == [
+        ("plain", "(the baseline)", "2"),
+        ("central", "critic=central", "2"),
+    ]
+    assert ablation[0][4] == "" and re.fullmatch(r"[+-]\d+\.\d \[.*\]", ablation[1][4])
+    bounds = table_rows(text, "bounds-tiny-ablation")
+    assert [(row[0], row[1]) for row in bounds[:3]] == [
+        ("scripted chain", str(n)) for n in (3, 5, 6)
+    ]
+    assert float(bounds[1][3].rstrip("%")) > 50  # the chain links 5 robots most of the time
 
     for panel in [*PANELS, "tiny-link"]:
         for suffix in ("png", "svg"):
@@ -100,3 +125,21 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     assert len(evaluated) == 3 * 2  # edge 2d, link 2d, link 2dsp; two seeds each
     for run in evaluated:
         assert len(client.get_metric_history(run.info.run_id, "eval_return_mean_n3")) == 1
+
+
+def test_an_empty_store_leaves_the_committed_report_and_figures_alone(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    report = tmp_path / "REPRODUCTION.md"
+    committed = (EXPERIMENTS.parent / "REPRODUCTION.md").read_text()
+    report.write_text(committed)
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    (figures / "paper.png").write_bytes(b"committed")
+    args = ["reproduce", "--no-train", "--report", str(report), "--figures", str(figures)]
+    assert main(args) == 0
+    assert report.read_text() == committed
+    assert [p.name for p in figures.iterdir()] == ["paper.png"]
+    assert (figures / "paper.png").read_bytes() == b"committed"
+    # --force says: rewrite from what the store holds.
+    assert main([*args, "--force"]) == 0
+    assert "finished runs: 0 of 88" in report.read_text()

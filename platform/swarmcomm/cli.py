@@ -220,6 +220,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         retries=args.retries,
         train=not args.no_train,
         supplements=args.supplement,
+        force=args.force,
     )
     with make_sweep_display() as show:  # its total follows the sweep being run
         path = reproduce(options, show, log=show.progress.console.print)
@@ -624,6 +625,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="also train and report this sweep, at its file's settings (repeatable)",
     )
     reproduce.add_argument("--retries", type=int, default=2)
+    reproduce.add_argument(
+        "--force",
+        action="store_true",
+        help="rewrite results even from a store with fewer finished runs than the report shows",
+    )
     reproduce.add_argument("--tracking-uri")
     reproduce.add_argument("--experiment", default="sweeps")
     reproduce.set_defaults(func=cmd_reproduce)

@@ -12,6 +12,7 @@ Every step reads and writes the MLflow store only, so it resumes: finished cells
 trained again and policies already evaluated on a size are not evaluated again.
 """
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -32,14 +33,19 @@ from swarmcomm.analysis import (
 from swarmcomm.analysis.figures import save_panels
 from swarmcomm.analysis.report import (
     TASK_METRICS,
+    ablation_table,
     beats_random_everywhere,
+    block_content,
+    bounds_table,
     claims_table,
+    config_changes,
     duration,
     final_table,
     replace_blocks,
     swarm_size_table,
 )
 from swarmcomm.learn import TrainConfig, evaluate_random
+from swarmcomm.learn.evaluate import evaluate_chain
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
@@ -72,12 +78,18 @@ class Options:
     retries: int = 2
     train: bool = True  # False: write up what the store holds, train nothing
     supplements: list[str] = field(default_factory=list)  # more sweeps, at their files' settings
+    force: bool = False  # rewrite blocks even from a store with fewer finished runs
 
 
 def reproduce(
     options: Options, show_sweep: Callable | None = None, log: Callable[[str], None] = print
 ) -> Path:
-    """Run every step; returns the report's path."""
+    """Run every step; returns the report's path.
+
+    Nothing recorded is lost: a sweep whose part of the report shows more finished runs than
+    the store holds (a fresh clone's empty store, say) keeps its blocks and figures as they are,
+    unless ``options.force``.
+    """
     sweep = load_sweep(SWEEP, options.seeds, options.budget)
     supplements = [load_sweep(name) for name in options.supplements]
     client = open_store(options.tracking_uri)
@@ -85,24 +97,61 @@ def reproduce(
         for grid in (sweep, *supplements):
             log(f"[1/4] sweep {grid.name}: {len(unique_cells(grid))} cells")
             train_grid(grid, options, show_sweep)
+    text = options.report.read_text() if options.report.exists() else TEMPLATE
     runs = finished_only(sweep_runs(client, sweep, options.experiment))
-    finished = runs[runs.status == "FINISHED"]
-    log(f"[2/4] swarm sizes {options.sizes}: {len(SIZE_CELLS)} variants x their seeds")
-    trained, random = evaluate_sizes(client, sweep, finished, options, log)
+    write_paper = keeps_record(text, "setup", runs, options, log, sweep.name)
     # A supplement may be cut short: report its finished runs only, never partial curves.
-    extra = [finished_only(sweep_runs(client, s, options.experiment)) for s in supplements]
-    all_runs = pd.concat([runs, *extra], ignore_index=True)
+    extra = []
+    for supplement in supplements:
+        supplement_runs = finished_only(sweep_runs(client, supplement, options.experiment))
+        name = f"{'ablation' if supplement.baseline else 'final'}-{supplement.name}"
+        if keeps_record(text, name, supplement_runs, options, log, supplement.name):
+            extra.append((supplement, supplement_runs))
+    if write_paper:
+        finished = runs[runs.status == "FINISHED"]
+        log(f"[2/4] swarm sizes {options.sizes}: {len(SIZE_CELLS)} variants x their seeds")
+        trained, random = evaluate_sizes(client, sweep, finished, options, log)
+    all_runs = pd.concat([runs, *(r for _, r in extra)], ignore_index=True)
     histories = metric_histories(client, list(all_runs["run_id"].dropna()))
     figures = options.figures or results_dir() / "figures"
     log(f"[3/4] figures -> {figures}")
-    for path in export_figures(runs, histories, figures, extra):
+    paper_runs = runs if write_paper else runs.iloc[:0]
+    for path in export_figures(paper_runs, histories, figures, [r for _, r in extra]):
         log(f"  {path}")
     log(f"[4/4] report -> {options.report}")
-    blocks = report_blocks(client, sweep, runs, histories, trained, random, options)
-    blocks.update(supplement_blocks(supplements, extra, histories))
-    text = options.report.read_text() if options.report.exists() else TEMPLATE
+    blocks = {}
+    if write_paper:
+        blocks = report_blocks(client, sweep, runs, histories, trained, random, options)
+    supplement_sweeps = [s for s, _ in extra]
+    supplement_runs = [r for _, r in extra]
+    blocks.update(
+        supplement_blocks(client, supplement_sweeps, supplement_runs, histories, options, log)
+    )
     options.report.write_text(replace_blocks(text, blocks))
     return options.report
+
+
+FINISHED_RUNS = re.compile(r"finished runs: (\d+) of")
+
+
+def keeps_record(
+    text: str,
+    block_name: str,
+    runs: pd.DataFrame,
+    options: Options,
+    log: Callable[[str], None],
+    sweep_name: str,
+) -> bool:
+    """May the report's block be rewritten from ``runs``? Not from fewer finished runs."""
+    reported = FINISHED_RUNS.search(block_content(text, block_name) or "")
+    in_store = runs.dropna(subset=["run_id"]).drop_duplicates("key").shape[0]
+    if options.force or reported is None or in_store >= int(reported.group(1)):
+        return True
+    log(
+        f"  keeping the report's {sweep_name} results: the store holds {in_store} finished runs "
+        f"of it, the report shows {reported.group(1)} (--force rewrites them)"
+    )
+    return False
 
 
 def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
@@ -145,13 +194,18 @@ def evaluate_sizes(
 
 
 def evaluated_rows(
-    client: MlflowClient, run_id: str, options: Options, log: Callable[[str], None]
+    client: MlflowClient,
+    run_id: str,
+    options: Options,
+    log: Callable[[str], None],
+    sizes: list[int] | None = None,
 ) -> list[dict[str, float]]:
     """The run's evaluation on every size: read back from its metrics, or run now."""
+    sizes = sizes or options.sizes
     metrics = client.get_run(run_id).data.metrics
-    if all(f"eval_return_mean_n{n}" in metrics for n in options.sizes):
+    if all(f"eval_return_mean_n{n}" in metrics for n in sizes):
         rows = []
-        for n in options.sizes:
+        for n in sizes:
             suffix = f"_n{n}"
             row = {"agents": float(n)}
             row.update(
@@ -163,10 +217,8 @@ def evaluated_rows(
             )
             rows.append(row)
         return rows
-    log(f"  evaluating run {run_id} on {options.sizes} robots")
-    return runs_train.evaluate_run(
-        run_id, options.sizes, options.episodes, options.tracking_uri, EVAL_SEED
-    )
+    log(f"  evaluating run {run_id} on {sizes} robots")
+    return runs_train.evaluate_run(run_id, sizes, options.episodes, options.tracking_uri, EVAL_SEED)
 
 
 def random_rows(config: TrainConfig, options: Options) -> pd.DataFrame:
@@ -252,9 +304,19 @@ def report_blocks(
 
 
 def supplement_blocks(
-    supplements: list[Sweep], extra: list[pd.DataFrame], histories: pd.DataFrame
+    client: MlflowClient,
+    supplements: list[Sweep],
+    extra: list[pd.DataFrame],
+    histories: pd.DataFrame,
+    options: Options,
+    log: Callable[[str], None],
 ) -> dict[str, str]:
-    """Per supplementary sweep: its settings, final table and the claims it can test."""
+    """Per supplementary sweep: its settings, final table and the claims it can test.
+
+    A sweep with a ``baseline`` (an ablation) gets the ablation table instead: every arm next
+    to the baseline, with each run's mean actions on fresh placements, plus the reference
+    controllers (scripted chain, random actions) of its task.
+    """
     blocks = {}
     for sweep, runs in zip(supplements, extra, strict=True):
         config = sweep.cells[0].config
@@ -264,13 +326,62 @@ def supplement_blocks(
             f"{config.episodes_per_iter} episodes, finished runs: "
             f"{runs.run_id.notna().sum()} of {len(unique_cells(sweep))}.",
             "",
-            final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task),
         ]
+        if sweep.baseline:
+            blocks[f"ablation-{sweep.name}"] = "\n".join(
+                lines + [ablation_block(client, sweep, runs, histories, finals, options, log)]
+            )
+            if config.task == "link":
+                blocks[f"bounds-{sweep.name}"] = bounds_block(config, options)
+            continue
+        lines.append(final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task))
         claims = check_supplement_claims(finals["return_mean"], sweep.name)
         if claims:
             lines += ["", claims_table(claims)]
         blocks[f"final-{sweep.name}"] = "\n".join(lines)
     return blocks
+
+
+def ablation_block(
+    client: MlflowClient,
+    sweep: Sweep,
+    runs: pd.DataFrame,
+    histories: pd.DataFrame,
+    finals: dict[str, pd.DataFrame],
+    options: Options,
+    log: Callable[[str], None],
+) -> str:
+    """The ablation table of a sweep with a baseline (see `ablation_table`)."""
+    configs = {cell.variant: cell.config.to_dict() for cell in sweep.cells if cell.seed == 0}
+    baseline = configs[sweep.baseline]
+    changes = {variant: config_changes(c, baseline) for variant, c in configs.items()}
+    for metric in ("explained_variance", "policy_std"):
+        finals[metric] = final_values(runs, histories, metric)
+    rows = []
+    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    for cell in finished.itertuples():
+        n_agents = baseline["n_agents"]
+        evaluated = evaluated_rows(client, cell.run_id, options, log, sizes=[n_agents])
+        rows.append({"variant": cell.variant, "seed": cell.seed, **evaluated[0]})
+    variants = part_variants(sweep, sweep.name)
+    task = baseline["task"]
+    return ablation_table(
+        finals, sweep.name, variants, sweep.baseline, changes, pd.DataFrame(rows), task
+    )
+
+
+def bounds_block(config: TrainConfig, options: Options) -> str:
+    """The scripted chain builder and random actions on every evaluated swarm size."""
+    sizes = sorted({5, 10, 20, *options.sizes})
+    episodes = max(options.episodes, 20)
+    rows = []
+    for name, evaluate in (("scripted chain", evaluate_chain), ("random actions", evaluate_random)):
+        for n in sizes:
+            rows.append({"controller": name, **evaluate(config, n, episodes, EVAL_SEED)})
+    return (
+        bounds_table(rows, config.task)
+        + f"\n\n{episodes} episodes per row, placements from evaluation seed {EVAL_SEED}."
+    )
 
 
 def setup_text(client: MlflowClient, sweep: Sweep, runs: pd.DataFrame, options: Options) -> str:

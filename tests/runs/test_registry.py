@@ -47,6 +47,7 @@ def test_arms_are_named_variants_with_their_own_settings():
     sweep = load_sweep("link-ablations")
     variants = sweep.variants()
     assert variants[:3] == ["faithful", "central", "combined"] and "ep8" in variants
+    assert sweep.baseline == "faithful"
     by_variant = {c.variant: c.config for c in sweep.cells if c.seed == 0}
     faithful = by_variant["faithful"]
     assert (faithful.task, faithful.protocol, faithful.critic) == ("link", "2dsp", "local")
@@ -74,6 +75,7 @@ BAD_FILES = [
     ("[arms.x]\nwheels = 3\n", "arms.x.wheels"),
     ("[arms]\nx = 3\n", "field 'arms'"),
     ('include = ["smoke"]\n[arms.x]\n', "not both"),
+    ('baseline = "y"\n[arms.x]\n', "field 'baseline'"),
     ('colour = "red"\n[grid]\ntask = ["edge"]\n', "unknown field"),
     ('[grid]\ntask = ["edge"]\nwheels = [3]\n', "grid.wheels"),
     ('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n', "allowed: sensor"),

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from swarmcomm.analysis.claims import Claim
-from swarmcomm.analysis.stats import bootstrap_ci, final_performance
+from swarmcomm.analysis.stats import bootstrap_ci, compare, final_performance
 
 # Per-step task metrics shown next to the return, per task: (metric, column title, format).
 TASK_METRICS = {
@@ -33,6 +33,13 @@ def block(name: str, content: str) -> str:
     """``content`` between the markers of block ``name``."""
     begin, end = _markers(name)
     return f"{begin}\n{content.strip()}\n{end}"
+
+
+def block_content(text: str, name: str) -> str | None:
+    """What lies between block ``name``'s markers in ``text``, or None without the block."""
+    begin, end = _markers(name)
+    found = re.search(re.escape(begin) + r"(.*?)" + re.escape(end), text, re.DOTALL)
+    return found.group(1) if found else None
 
 
 def replace_blocks(text: str, blocks: dict[str, str]) -> str:
@@ -161,3 +168,92 @@ def duration(seconds: float) -> str:
         return "n/a"
     hours, rest = divmod(int(round(seconds)), 3600)
     return f"{hours} h {rest // 60:02d} min" if hours else f"{rest // 60} min {rest % 60:02d} s"
+
+
+def config_changes(config: dict, baseline: dict) -> str:
+    """``field=value`` for each field but the seed where ``config`` differs from ``baseline``."""
+    changed = [
+        f"{name}={value}"
+        for name, value in config.items()
+        if name != "seed" and baseline.get(name) != value
+    ]
+    return ", ".join(changed) or "(the baseline)"
+
+
+def ablation_table(
+    finals: dict[str, pd.DataFrame],
+    part: str,
+    variants: list[str],
+    baseline: str,
+    changes: dict[str, str],
+    evaluation: pd.DataFrame,
+    task: str,
+) -> str:
+    """Every arm of an ablation sweep next to its baseline, at equal experience.
+
+    Args:
+        finals: `final_values` frames by metric (``return_mean``, the task's metrics,
+            ``explained_variance``, ``policy_std``) and ``trend``.
+        changes: per variant, what it changes (see `config_changes`).
+        evaluation: rows variant, seed, return_mean and the task's metrics of each run's mean
+            actions on fresh placements (the training swarm size).
+    """
+    returns = finals["return_mean"][finals["return_mean"].part == part]
+    base = returns[returns.variant == baseline]["value"].to_numpy()
+    metrics = TASK_METRICS[task]
+    eval_metric, eval_title, eval_fmt = metrics[0]
+    rows = []
+    for variant in variants:
+        values = returns[returns.variant == variant]["value"].to_numpy()
+        if not len(values):
+            continue
+        row = {
+            "arm": variant,
+            "changes": changes.get(variant, ""),
+            "seeds": len(values),
+            "return (mean ± std)": f"{values.mean():.1f} ± {values.std(ddof=0):.1f}",
+        }
+        if variant != baseline and len(base):
+            diff = compare(values, base)
+            row[f"vs {baseline} [95 % CI]"] = (
+                f"{diff['difference']:+.1f} [{diff['ci_low']:+.1f}, {diff['ci_high']:+.1f}]"
+            )
+        for metric, title, fmt in [
+            (eval_metric, eval_title, eval_fmt),
+            ("explained_variance", "expl. var.", "{:.2f}"),
+            ("policy_std", "std", "{:.2f}"),
+        ]:
+            frame = finals.get(metric, pd.DataFrame(columns=["part", "variant", "value"]))
+            picked = frame[(frame.part == part) & (frame.variant == variant)]["value"]
+            row[title] = fmt.format(picked.mean()) if len(picked) else "n/a"
+        evaluated = evaluation[evaluation.variant == variant] if len(evaluation) else evaluation
+        if len(evaluated):
+            row["mean actions: return"] = f"{evaluated['return_mean'].mean():.1f}"
+            row[f"mean actions: {eval_title}"] = eval_fmt.format(evaluated[eval_metric].mean())
+        trend = finals["trend"]
+        picked = trend[(trend.part == part) & (trend.variant == variant)]["value"]
+        low, high = bootstrap_ci(picked)
+        row[TREND] = f"{picked.mean():+.1f} [{low:+.1f}, {high:+.1f}]" if len(picked) else ""
+        rows.append(row)
+    columns = ["arm", "changes", "seeds", "return (mean ± std)", f"vs {baseline} [95 % CI]"]
+    columns += [eval_title, "expl. var.", "std", "mean actions: return"]
+    columns += [f"mean actions: {eval_title}", TREND]
+    return markdown_table(rows, columns)
+
+
+def bounds_table(rows: list[dict[str, float]], task: str) -> str:
+    """Reference controllers on several swarm sizes: rows controller, agents, metrics."""
+    metrics = TASK_METRICS[task]
+    spread = "return (mean ± std over episodes)"
+    lines = []
+    for row in rows:
+        line = {
+            "controller": row["controller"],
+            "robots": int(row["agents"]),
+            spread: f"{row['return_mean']:.1f} ± {row['return_std']:.1f}",
+        }
+        for metric, title, fmt in metrics:
+            line[title] = fmt.format(row[metric])
+        lines.append(line)
+    columns = ["controller", "robots", spread]
+    return markdown_table(lines, columns + [title for _, title, _ in metrics])

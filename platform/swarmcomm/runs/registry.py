@@ -13,6 +13,7 @@ An experiment file ``experiments/NAME.toml`` either lists grid axes::
     max_kl = 0.02
     [arms.logstd0]            # optional: named variants, each a table of its own settings
     init_log_std = 0.0        # (an empty table is the defaults); arms x grid values x seeds
+    baseline = "faithful"     # optional: the variant every other is compared with (an ablation)
 
 or includes other sweeps: ``include = ["edge-history", "edge-obs"]``.
 
@@ -31,7 +32,7 @@ from pathlib import Path
 
 from swarmcomm.learn import BUDGETS, TrainConfig, budget
 
-TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "arms", "include")
+TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "arms", "baseline", "include")
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
     "task": "",
@@ -71,6 +72,7 @@ class Sweep:
     description: str
     cells: tuple[Cell, ...]
     parts: tuple[str, ...]  # the sweeps it consists of (itself for a grid file)
+    baseline: str | None = None  # the variant the others are compared with, if any
 
     def variants(self) -> list[str]:
         """Variant names, qualified by their part (``edge-obs/2d``) in a multi-part sweep."""
@@ -126,7 +128,7 @@ def _load(name: str, seeds: int | None, budget_name: str | None, stack: tuple[st
 
 
 def _load_include(path, name, description, data, seeds, budget_name, stack) -> Sweep:
-    if "grid" in data or "arms" in data:
+    if "grid" in data or "arms" in data or "baseline" in data:
         raise ExperimentError(f"{path}: give either 'include' or 'grid'/'arms', not both")
     include = data["include"]
     if not isinstance(include, list) or not include or not all(isinstance(i, str) for i in include):
@@ -183,7 +185,13 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
             except (ValueError, TypeError) as error:
                 raise ExperimentError(f"{path}: cell {variant} (seed {seed}): {error}") from None
             cells.append(Cell(name, variant, seed, config, run_key(config)))
-    return Sweep(name, description, tuple(cells), (name,))
+    baseline = data.get("baseline")
+    variants = list(dict.fromkeys(cell.variant for cell in cells))
+    if baseline is not None and baseline not in variants:
+        raise ExperimentError(
+            f"{path}: field 'baseline' is {baseline!r}; allowed: {', '.join(variants)}"
+        )
+    return Sweep(name, description, tuple(cells), (name,), baseline)
 
 
 def _arms(path: Path, data: dict, config_fields: set[str]) -> dict[str, dict]:
