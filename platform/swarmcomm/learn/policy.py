@@ -54,8 +54,11 @@ class HistoryNet(nn.Module):
 
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
-        z = ((pairs - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
-        return self.pair_encoder(z)
+        if torch.isfinite(self.input_clip):  # standardizing (obs_norm); else raw, and no cost
+            pairs = ((pairs - self.input_mean) / self.input_std).clamp(
+                -self.input_clip, self.input_clip
+            )
+        return self.pair_encoder(pairs)
 
     def forward(self, histories: torch.Tensor) -> torch.Tensor:
         embedded = self.encode(histories)  # [..., H, E]

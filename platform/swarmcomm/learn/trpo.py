@@ -139,11 +139,13 @@ def trpo_step(
         old_dist = torch.distributions.Normal(old_dist.loc, old_dist.scale)
         old_log_prob = log_prob(old_dist, batch.actions)
 
-    def surrogate() -> torch.Tensor:
-        new_log_prob = log_prob(policy.trajectory_distribution(batch.pairs), batch.actions)
-        return (torch.exp(new_log_prob - old_log_prob) * batch.advantages).mean()
+    def surrogate_and_kl() -> tuple[torch.Tensor, torch.Tensor]:
+        """The surrogate objective and the mean KL from the old policy, from one forward pass."""
+        dist = policy.trajectory_distribution(batch.pairs)
+        ratio = torch.exp(log_prob(dist, batch.actions) - old_log_prob)
+        return (ratio * batch.advantages).mean(), gaussian_kl(old_dist, dist)
 
-    loss = surrogate()
+    loss = surrogate_and_kl()[0]
     grads = torch.autograd.grad(loss, params)
     g = torch.cat([grad.reshape(-1) for grad in grads]).detach()
     entropy = float(old_dist.entropy().sum(-1).mean())
@@ -169,8 +171,7 @@ def trpo_step(
     with torch.no_grad():
         for k in range(line_search_steps):
             vector_to_parameters(old_params + backtrack**k * full_step, params)
-            new_loss = float(surrogate())
-            kl = float(gaussian_kl(old_dist, policy.trajectory_distribution(batch.pairs)))
+            new_loss, kl = (float(value) for value in surrogate_and_kl())
             if kl <= max_kl and new_loss > old_loss and torch.isfinite(torch.tensor(new_loss)):
                 return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
         vector_to_parameters(old_params, params)
