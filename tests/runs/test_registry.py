@@ -60,6 +60,12 @@ def test_arms_are_named_variants_with_their_own_settings():
     assert len(sweep.cells) == 3 * len(variants)
 
 
+def test_a_file_of_overrides_alone_is_one_variant():
+    sweep = load_sweep("link-faithful-long")
+    assert sweep.variants() == ["default"] and len(sweep.cells) == 3
+    assert {c.config.iterations for c in sweep.cells} == {1250}
+
+
 def test_arms_combine_with_grid_axes(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path))
     (tmp_path / "mix.toml").write_text(
@@ -76,6 +82,7 @@ BAD_FILES = [
     ("[arms]\nx = 3\n", "field 'arms'"),
     ('include = ["smoke"]\n[arms.x]\n', "not both"),
     ('baseline = "y"\n[arms.x]\n', "field 'baseline'"),
+    ("grid = 3\n", "field 'grid'"),
     ('colour = "red"\n[grid]\ntask = ["edge"]\n', "unknown field"),
     ('[grid]\ntask = ["edge"]\nwheels = [3]\n', "grid.wheels"),
     ('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n', "allowed: sensor"),

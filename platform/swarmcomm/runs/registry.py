@@ -142,8 +142,8 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
     config_fields = {f.name for f in fields(TrainConfig)} - {"seed"}
     grid = data.get("grid", {})
     arms = _arms(path, data, config_fields)
-    if not isinstance(grid, dict) or not (grid or arms):
-        raise ExperimentError(f"{path}: field 'grid' is missing or empty (and no 'arms')")
+    if not isinstance(grid, dict):
+        raise ExperimentError(f"{path}: field 'grid' must be a table of lists")
     for axis, values in grid.items():
         if axis not in config_fields:
             raise ExperimentError(
