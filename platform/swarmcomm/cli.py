@@ -3,6 +3,7 @@
 import argparse
 import os
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -223,7 +224,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         force=args.force,
     )
     with make_sweep_display() as show:  # its total follows the sweep being run
-        path = reproduce(options, show, log=show.progress.console.print)
+        path = reproduce(options, show, log=show.print)
     print(path)
     return 0
 
@@ -255,7 +256,47 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if counts["failed"] == 0 else 1
 
 
-class make_sweep_display:
+def make_sweep_display(total: int | None = None):
+    """A live progress bar on a terminal; plain progress lines otherwise (a log, nohup, CI)."""
+    return SweepBar(total) if sys.stdout.isatty() else SweepLog()
+
+
+class SweepLog:
+    """Plain lines: each cell started or ended at once, and a summary every ``every_s``."""
+
+    def __init__(self, every_s: float = 60.0, out=None) -> None:
+        self.every_s = every_s
+        self.out = out or sys.stdout
+        self.last_summary: float | None = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def print(self, text: str) -> None:
+        stamp = time.strftime("%H:%M:%S")
+        print(f"{stamp} {text}", file=self.out, flush=True)
+
+    def __call__(self, report) -> None:
+        for event in report.events:
+            self.print(event)
+        now = time.monotonic()
+        if self.last_summary is not None and now - self.last_summary < self.every_s:
+            return
+        self.last_summary = now
+        c = report.counts
+        eta = "--" if report.eta_s is None else f"{report.eta_s / 60:.0f} min"
+        self.print(
+            f"cells: {c['finished']} finished, {c['running']} running, {c['failed']} failed, "
+            f"{c['pending']} pending; elapsed {report.elapsed_s / 60:.0f} min, eta {eta}"
+        )
+        for line in report.running:
+            self.print(f"  {line}")
+
+
+class SweepBar:
     """A rich progress bar: cells done / running / failed / pending and an ETA."""
 
     def __init__(self, total: int | None = None) -> None:
@@ -276,6 +317,9 @@ class make_sweep_display:
 
     def __exit__(self, *exc):
         return self.progress.__exit__(*exc)
+
+    def print(self, text: str) -> None:
+        self.progress.console.print(text)
 
     def __call__(self, report) -> None:
         c = report.counts

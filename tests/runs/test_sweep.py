@@ -199,3 +199,27 @@ def test_sweep_survives_kill_9_of_a_worker(store):
     assert sweep.returncode == 0, stderr[-2000:]
     keys = {c.key for c in unique_cells(load_sweep("four"))}
     assert finished_per_key(client_for(store)) == Counter({key: 1 for key in keys})
+
+
+def test_a_sweep_without_a_terminal_prints_plain_progress_as_it_goes(store):
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
+    create_store(store)
+    env = {**os.environ, "SWARMCOMM_RESULTS": str(store / "results")}
+    env["SWARMCOMM_EXPERIMENTS"] = str(store / "experiments")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "sweep", "tiny", "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    first = process.stdout.readline()
+    still_running = process.poll() is None
+    rest = process.stdout.read()
+    assert process.wait(timeout=300) == 0
+    assert still_running and first.split(" ", 1)[1].startswith("tiny/default seed 0 started")
+    lines = (first + rest).splitlines()
+    assert any("tiny/default seed 0 finished: 2 iterations, return" in line for line in lines)
+    assert any("tiny/default seed 1 started" in line for line in lines)
+    assert any(line.split(" ", 1)[1].startswith("cells: ") for line in lines[:-1])
+    assert lines[-1] == "sweep tiny: 2 finished, 0 failed of 2 cells"

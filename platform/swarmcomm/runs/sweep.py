@@ -184,9 +184,13 @@ def _set_tags(client: MlflowClient, run_id: str, tags: dict[str, str]) -> None:
 
 @dataclass
 class SweepReport:
+    """What a sweep's display shows: cells by state, timing, and what just happened."""
+
     counts: Counter
     elapsed_s: float
     eta_s: float | None
+    events: tuple[str, ...] = ()  # cells started or ended since the last report
+    running: tuple[str, ...] = ()  # "variant seed N: iteration I, return R" per running cell
 
 
 def sweep_parent_run(client: MlflowClient, experiment: str, sweep: Sweep) -> str:
@@ -230,12 +234,16 @@ def run_sweep(
     start = time.time()
     durations: list[float] = []
     started_at: dict[str, float] = {}
+    by_key = {cell.key: cell for cell in cells}
     while True:
         states = cell_states(client, experiment, cells)
+        events: list[str] = []
         for key, future in list(futures.items()):
             if future.done():
                 futures.pop(key)
                 durations.append(time.time() - started_at.pop(key))
+                ended = cell_states(client, experiment, [by_key[key]])[key]  # after its end
+                events.append(_ended(by_key[key], ended, future.exception()))
                 if future.exception() is not None:
                     local_failures[key] += 1
                     state = states[key]
@@ -274,15 +282,19 @@ def run_sweep(
             )
             futures[cell.key] = executor.submit(run_cell, job)
             started_at[cell.key] = time.time()
+            how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
+            events.append(f"{_cell_name(cell)} {how}")
         counts = Counter(
             _display_status(states[c.key].status, c.key in futures, c.key in gave_up) for c in cells
         )
         if report:
-            report(
-                SweepReport(
-                    counts, time.time() - start, _eta(counts, durations, executor.max_workers)
-                )
+            running = tuple(
+                f"{_cell_name(by_key[key])}: iteration {states[key].iterations}, "
+                f"return {_format_return(states[key].latest_return)}"
+                for key in futures
             )
+            eta = _eta(counts, durations, executor.max_workers)
+            report(SweepReport(counts, time.time() - start, eta, tuple(events), running))
         waiting = [c for c in cells if states[c.key].status == "running" and c.key not in futures]
         if (
             not futures
@@ -306,6 +318,23 @@ def schedule(cells: list[Cell]) -> list[Cell]:
     what a comparison between variants needs.
     """
     return sorted(cells, key=lambda cell: cell.seed)  # stable: variants keep the file's order
+
+
+def _cell_name(cell: Cell) -> str:
+    return f"{cell.sweep}/{cell.variant} seed {cell.seed}"
+
+
+def _format_return(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
+def _ended(cell: Cell, state: CellState, error: BaseException | None) -> str:
+    if error is not None:
+        return f"{_cell_name(cell)} failed: {type(error).__name__}: {error}"
+    return (
+        f"{_cell_name(cell)} finished: {state.iterations} iterations, "
+        f"return {_format_return(state.latest_return)}"
+    )
 
 
 def _display_status(status: str, submitted: bool, gave_up: bool) -> str:
