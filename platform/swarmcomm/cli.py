@@ -1,6 +1,7 @@
 """The ``platform`` command."""
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -395,8 +396,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_ui(args: argparse.Namespace) -> int:
-    import subprocess
-
     from swarmcomm.runs.tracking import open_store
 
     uri = open_store(args.tracking_uri).tracking_uri  # creates the local store when missing
@@ -417,18 +416,13 @@ def cmd_ui(args: argparse.Namespace) -> int:
     # A browser of runs needs no background job workers.
     env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
-    try:
-        return subprocess.call(command, env=env)
-    except KeyboardInterrupt:
-        return 0
+    return serve(command, env)
 
 
 DASHBOARD_APP = Path(__file__).resolve().parents[2] / "dashboards" / "app.py"
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
-    import subprocess
-
     from swarmcomm.runs.tracking import open_store
 
     uri = args.tracking_uri or open_store().tracking_uri
@@ -451,9 +445,38 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
         uri,
     ]
     print(f"dashboard on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    return serve(command)
+
+
+def serve(command: list[str], env: dict[str, str] | None = None, grace_s: float = 10.0) -> int:
+    """Run a server in its own process group until it exits or this process is stopped.
+
+    Ctrl-C, SIGTERM and SIGHUP stop the whole group (the server and any workers it started):
+    SIGTERM first, SIGKILL after ``grace_s``; nothing is left behind.
+    """
+    import signal
+    import subprocess
+
+    class Stopped(Exception):
+        pass
+
+    def on_signal(signum, frame) -> None:
+        raise Stopped  # unwinds the wait below; the group is stopped outside the handler
+
+    server = subprocess.Popen(command, env=env, start_new_session=True)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, on_signal)
     try:
-        return subprocess.call(command)
-    except KeyboardInterrupt:
+        return server.wait()
+    except (KeyboardInterrupt, Stopped):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(server.pid, signal.SIGTERM)
+        try:
+            server.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
         return 0
 
 

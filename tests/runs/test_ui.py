@@ -5,10 +5,18 @@ import sys
 import time
 import urllib.request
 
+import pytest
 from helpers import free_port
 
 
-def test_platform_ui_serves_the_store_on_loopback(tmp_path):
+@pytest.mark.parametrize(
+    "stop",
+    [
+        pytest.param(lambda pid: os.killpg(pid, signal.SIGINT), id="ctrl-c"),  # the whole group
+        pytest.param(lambda pid: os.kill(pid, signal.SIGTERM), id="sigterm"),  # the command only
+    ],
+)
+def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
     port = free_port()
     env = {
         "SWARMCOMM_RESULTS": str(tmp_path / "results"),
@@ -35,7 +43,7 @@ def test_platform_ui_serves_the_store_on_loopback(tmp_path):
         assert status == 200
         assert (tmp_path / "results" / "mlflow.db").exists()
     finally:
-        os.killpg(server.pid, signal.SIGINT)  # what Ctrl-C sends to the whole process group
+        stop(server.pid)
         server.wait(timeout=30)
         time.sleep(2)
         leftovers = subprocess.run(["pgrep", "-f", f"--port {port}"], capture_output=True)
