@@ -148,6 +148,48 @@ def test_sweep_resumes_after_kill_9(store):
     assert finished_per_key(client) == Counter({key: 1 for key in keys})
 
 
+def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
+    """Workers killed with their sweep leave RUNNING runs with fresh heartbeats; their process
+    ids show they are gone, so the restart resumes them without waiting for the heartbeat."""
+    from swarmcomm.runs.sweep import STALE_AFTER_S
+
+    (store / "experiments" / "slow.toml").write_text(
+        SMOKE_FAST.replace("history = [2]", "history = [2]\niterations = [8]")
+    )
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    command = [sys.executable, "-m", "swarmcomm.cli", "sweep", "slow", "--workers", "2"]
+    create_store(store)
+    first = subprocess.Popen(
+        command,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline:  # kill while a cell is part-way through its training
+        time.sleep(0.5)
+        assert first.poll() is None, "the sweep ended before it could be killed"
+        running = [r for r in cell_runs(client_for(store))] if _has_sweeps(store) else []
+        if any(int(r.data.tags.get("iteration", "0")) >= 2 for r in running):
+            break
+    os.killpg(first.pid, signal.SIGKILL)  # the sweep and its workers, at once
+    first.wait()
+    time.sleep(1)
+    stranded = [r for r in cell_runs(client_for(store)) if r.info.status == "RUNNING"]
+    assert stranded, "no run was left RUNNING by the kill"
+    start = time.time()
+    second = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    elapsed = time.time() - start
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert elapsed < STALE_AFTER_S / 2, f"restart took {elapsed:.0f} s"
+    client = client_for(store)
+    keys = {c.key for c in unique_cells(load_sweep("slow"))}
+    assert finished_per_key(client) == Counter({key: 1 for key in keys})
+    for run in stranded:  # resumed in the same run, from its checkpoint
+        assert client.get_run(run.info.run_id).info.status == "FINISHED"
+
+
 def _has_sweeps(store: Path) -> bool:
     try:
         return client_for(store).get_experiment_by_name("sweeps") is not None

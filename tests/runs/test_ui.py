@@ -6,6 +6,7 @@ import time
 import urllib.request
 
 import pytest
+
 from helpers import free_port
 
 

@@ -3,8 +3,9 @@
 State lives only in the MLflow store, so a sweep can be killed at any moment and started again:
 
 - a cell whose run key has a FINISHED run is done and never trained again;
-- a RUNNING run whose heartbeat (a tag refreshed every iteration) is fresh belongs to a live
-  worker and is waited for; a stale one belongs to a dead worker and is resumed;
+- a RUNNING run records the host and process that train it: on this host, a run whose process
+  is gone is resumed at once; a run of another host is waited for while its heartbeat (a tag
+  refreshed every iteration) is fresh, and resumed once it is stale;
 - a FAILED or KILLED run is resumed from its last checkpoint (or restarted when it has none),
   at most ``retries`` more times.
 
@@ -14,6 +15,7 @@ tasks (see `swarmcomm.runs.executors`).
 
 import contextlib
 import os
+import socket
 import threading
 import time
 from collections import Counter
@@ -30,6 +32,7 @@ from swarmcomm.runs.tracking import experiment_id, open_store
 
 SWEEP_EXPERIMENT = "sweeps"
 HEARTBEAT_TAG = "heartbeat"
+HOST_TAG, PID_TAG = "worker_host", "worker_pid"
 STALE_AFTER_S = 120.0  # a RUNNING run without a heartbeat for this long has lost its worker
 POLL_S = 2.0
 
@@ -80,7 +83,7 @@ def _state(runs: list[Run], now: float) -> CellState:
     )
     if status == "running":
         heartbeat = float(run.data.tags.get(HEARTBEAT_TAG, run.info.start_time / 1000))
-        if now - heartbeat > STALE_AFTER_S:
+        if now - heartbeat > STALE_AFTER_S or _worker_gone(run.data.tags):
             status = "dead"
     return CellState(
         status=status,
@@ -89,6 +92,28 @@ def _state(runs: list[Run], now: float) -> CellState:
         iterations=int(run.data.tags.get("iteration", "0")),
         latest_return=run.data.metrics.get("return_mean"),
     )
+
+
+def _worker_gone(tags: dict[str, str]) -> bool:
+    """Was the run's worker a process of this host that no longer exists?"""
+    if tags.get(HOST_TAG) != socket.gethostname() or not tags.get(PID_TAG, "").isdigit():
+        return False
+    try:
+        os.kill(int(tags[PID_TAG]), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, someone else's
+        return False
+    return False
+
+
+def worker_tags() -> dict[str, str]:
+    """Who trains a run: this host and process, and a fresh heartbeat."""
+    return {
+        HOST_TAG: socket.gethostname(),
+        PID_TAG: str(os.getpid()),
+        HEARTBEAT_TAG: f"{time.time():.3f}",
+    }
 
 
 @dataclass(frozen=True)
@@ -123,8 +148,7 @@ def run_cell(job: CellJob) -> str:
     CURRENT_RUN.update(tracking_uri=client.tracking_uri)
     if job.resume_run_id:
         CURRENT_RUN["run_id"] = job.resume_run_id
-        client.set_tag(job.resume_run_id, "attempts", str(job.attempt))
-        client.set_tag(job.resume_run_id, HEARTBEAT_TAG, f"{time.time():.3f}")
+        _set_tags(client, job.resume_run_id, {"attempts": str(job.attempt), **worker_tags()})
         try:
             return runs_train.resume(
                 job.resume_run_id,
@@ -142,7 +166,7 @@ def run_cell(job: CellJob) -> str:
         "variant": job.variant,
         "mlflow.parentRunId": job.parent_run_id,
         "attempts": str(job.attempt),
-        HEARTBEAT_TAG: f"{time.time():.3f}",
+        **worker_tags(),
     }
     holder: dict[str, str] = {}
     return runs_train.train(
