@@ -18,6 +18,8 @@ def test_tune_prunes_resumes_records_and_exports(store, monkeypatch):
     assert len(states) == 4 and "PRUNED" in states and "COMPLETE" in states
     again = tune.tune("edge", "2d", 2, trials=2, budget_name="smoke", workers=2)
     assert len(again.trials) == 6  # the same study, resumed from its journal
+    proposals = [tuple(sorted(t.params.items())) for t in again.trials]
+    assert len(set(proposals)) == 6  # no trial repeated: not by parallel workers, not on resume
 
     client = MlflowClient(tracking_uri=f"sqlite:///{store / 'results' / 'mlflow.db'}")
     experiment = client.get_experiment_by_name("tuning").experiment_id

@@ -9,6 +9,7 @@ same name resumes where it stopped.
 import multiprocessing
 from pathlib import Path
 
+import numpy as np
 import optuna
 from optuna.storages.journal import JournalFileBackend, JournalStorage
 
@@ -18,7 +19,18 @@ from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.tracking import experiment_id, open_store
 
 TUNE_EXPERIMENT = "tuning"
-SAMPLER_SEED = 0  # one seed for every worker, so samplers that need it agree
+STUDY_SEED = 0  # each worker's TPE sampler is seeded from it, its worker index and the resume
+
+
+def worker_seed(worker: int, trials_before: int, study_seed: int = STUDY_SEED) -> int:
+    """A sampler seed of its own per worker and per invocation of a study.
+
+    Workers with one shared seed propose the same trials (TPE's random start draws the same
+    points), and so does a resumed study; the number of trials the study held when this
+    invocation started tells invocations apart. (Only a grid sampler would need one seed shared
+    by all workers; TPE does not.)
+    """
+    return int(np.random.SeedSequence([study_seed, trials_before, worker]).generate_state(1)[0])
 
 
 def default_storage() -> str:
@@ -93,12 +105,18 @@ def _study_parent_run(client, study_name: str) -> str:
 
 
 def _work(
-    storage: str | None, study_name: str, trials: int, base: dict, tracking_uri: str, parent: str
+    storage: str | None,
+    study_name: str,
+    trials: int,
+    base: dict,
+    tracking_uri: str,
+    parent: str,
+    seed: int,
 ) -> None:
     study = optuna.load_study(
         study_name=study_name,
         storage=open_storage(storage),
-        sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
+        sampler=optuna.samplers.TPESampler(seed=seed),
         pruner=_pruner(),
     )
     study.optimize(
@@ -129,16 +147,20 @@ def tune(
     name = study_name or f"{task}-{protocol}-h{history}-{budget_name}"
     client = open_store(tracking_uri)  # creates the MLflow store once, before the workers
     parent = _study_parent_run(client, name)
-    optuna.create_study(
+    study = optuna.create_study(
         study_name=name,
         storage=open_storage(storage),
         direction="maximize",
-        sampler=optuna.samplers.TPESampler(seed=SAMPLER_SEED),
         pruner=_pruner(),
         load_if_exists=True,
     )
+    before = len(study.trials)
     shares = [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
-    args = [(storage, name, share, base, client.tracking_uri, parent) for share in shares if share]
+    args = [
+        (storage, name, share, base, client.tracking_uri, parent, worker_seed(i, before))
+        for i, share in enumerate(shares)
+        if share
+    ]
     if len(args) == 1:
         _work(*args[0])
     else:
