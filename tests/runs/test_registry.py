@@ -83,6 +83,7 @@ BAD_FILES = [
     ('include = ["smoke"]\n[arms.x]\n', "not both"),
     ('baseline = "y"\n[arms.x]\n', "field 'baseline'"),
     ("grid = 3\n", "field 'grid'"),
+    ('seeds = 100000000\n[grid]\ntask = ["edge"]\n', "100,000,000 cells"),
     ('colour = "red"\n[grid]\ntask = ["edge"]\n', "unknown field"),
     ('[grid]\ntask = ["edge"]\nwheels = [3]\n', "grid.wheels"),
     ('[grid]\ntask = ["edge"]\nprotocol = ["3d"]\n', "allowed: sensor"),
@@ -111,6 +112,8 @@ def test_bad_sweep_on_the_command_line_exits_2(tmp_path):
         ["sweep", "bad", "--dry-run"],
         ["sweep", "nope", "--dry-run"],
         ["sweep", "smoke", "--workers", "0"],
+        ["status", "smoke", "--tracking-uri", "bogus://x"],
+        ["sweep", "smoke", "--tracking-uri", "bogus://x"],
     ):
         out = subprocess.run(
             [sys.executable, "-m", "swarmcomm.cli", *args], capture_output=True, text=True, env=env

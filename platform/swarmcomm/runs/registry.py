@@ -25,6 +25,7 @@ training, whichever sweeps they belong to.
 import hashlib
 import itertools
 import json
+import math
 import os
 import tomllib
 from dataclasses import dataclass, fields
@@ -32,6 +33,7 @@ from pathlib import Path
 
 from swarmcomm.learn import BUDGETS, TrainConfig, budget
 
+MAX_CELLS = 100_000  # more cells than any machine could train: a typo, refused before expansion
 TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "arms", "baseline", "include")
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
@@ -170,6 +172,12 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
     if not isinstance(n_seeds, int) or isinstance(n_seeds, bool) or n_seeds < 1:
         raise ExperimentError(f"{path}: field 'seeds' must be an integer >= 1, got {n_seeds!r}")
 
+    n_cells = max(1, len(arms)) * math.prod(len(values) for values in grid.values()) * n_seeds
+    if n_cells > MAX_CELLS:
+        raise ExperimentError(
+            f"{path}: {n_cells:,} cells (arms x grid values x seeds) is more than any machine "
+            f"could train (at most {MAX_CELLS:,}); check 'seeds' and the grid"
+        )
     varying = [axis for axis, values in grid.items() if len(values) > 1]
     cells = []
     for arm, combo in itertools.product(arms or {"": {}}, itertools.product(*grid.values())):

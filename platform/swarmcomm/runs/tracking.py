@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 from mlflow.entities import Metric, Param, RunTag
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 import swarmcomm
@@ -36,7 +37,13 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     if uri.startswith("sqlite:///"):
         path = uri.removeprefix("sqlite:///").split("?")[0]
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-    return MlflowClient(tracking_uri=uri)
+    try:
+        return MlflowClient(tracking_uri=uri)
+    except MlflowException as error:  # e.g. an unknown scheme: a user's typo, not a crash
+        reason = error.message.strip().split(". ")[0]
+        if "unsupported URI" in reason:
+            reason = "unsupported scheme (use sqlite:///PATH, http(s)://HOST:PORT or postgresql://)"
+        raise ValueError(f"tracking URI {uri!r} cannot be used: {reason}") from None
 
 
 def experiment_id(client: MlflowClient, name: str) -> str:
