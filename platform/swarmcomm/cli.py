@@ -395,10 +395,17 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_ui(args: argparse.Namespace) -> int:
-    from swarmcomm.runs.tracking import open_store
+PLATFORM_EXPERIMENTS = ("sweeps", "swarmcomm", "tuning")
 
-    uri = open_store(args.tracking_uri).tracking_uri  # creates the local store when missing
+
+def cmd_ui(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.tracking import experiment_id, open_store
+
+    client = open_store(args.tracking_uri)  # creates the local store when missing
+    uri = client.tracking_uri
+    ours = [e for e in client.search_experiments() if e.name in PLATFORM_EXPERIMENTS]
+    for experiment in ours:  # stores written before experiments had a kind
+        experiment_id(client, experiment.name)
     command = [
         sys.executable,
         "-m",
@@ -416,6 +423,12 @@ def cmd_ui(args: argparse.Namespace) -> int:
     # A browser of runs needs no background job workers.
     env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    for experiment in ours:
+        print(
+            f"  {experiment.name}: http://{args.host}:{args.port}/#/experiments/"
+            f"{experiment.experiment_id}",
+            flush=True,
+        )
     return serve(command, env)
 
 

@@ -11,6 +11,9 @@ from swarmcomm.env import make_env
 from swarmcomm.learn import TrainConfig, Trainer
 
 EVERY_METRIC = {
+    "policy_std",
+    "rewarded_fraction",
+    "update_skipped",
     "return_mean",
     "return_std",
     "edges",
@@ -75,6 +78,9 @@ def test_train_smoke_writes_a_complete_mlflow_run(store, capsys):
     assert {"config.json", "curve.csv", "checkpoints"} <= artifacts
     checkpoints = {a.path for a in client.list_artifacts(run_id, "checkpoints")}
     assert {"checkpoints/last.pt", "checkpoints/iter_00002.pt"} <= checkpoints
+    # MLflow's browser opens a model-training experiment on its runs table.
+    experiment = client.get_experiment(run.info.experiment_id)
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
 
 
 def test_resume_continues_the_same_run(store, capsys):

@@ -46,15 +46,26 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
         raise ValueError(f"tracking URI {uri!r} cannot be used: {reason}") from None
 
 
+# MLflow 3's browser opens an experiment on the view its kind names; ours are model training.
+EXPERIMENT_KIND_TAG, MODEL_TRAINING = "mlflow.experimentKind", "custom_model_development"
+
+
 def experiment_id(client: MlflowClient, name: str) -> str:
-    """The id of experiment ``name``, created when missing (local artifacts under results/)."""
+    """The id of experiment ``name``, created when missing (local artifacts under results/).
+
+    Its kind is set to model training, so ``platform ui`` opens it on its runs table.
+    """
     experiment = client.get_experiment_by_name(name)
     if experiment is not None:
+        if experiment.tags.get(EXPERIMENT_KIND_TAG) != MODEL_TRAINING:
+            client.set_experiment_tag(experiment.experiment_id, EXPERIMENT_KIND_TAG, MODEL_TRAINING)
         return experiment.experiment_id
     location = None
     if client.tracking_uri.startswith("sqlite:///"):
         location = (results_dir() / "artifacts").resolve().as_uri()
-    return client.create_experiment(name, artifact_location=location)
+    return client.create_experiment(
+        name, artifact_location=location, tags={EXPERIMENT_KIND_TAG: MODEL_TRAINING}
+    )
 
 
 def git_commit() -> str:
