@@ -1,5 +1,6 @@
 """Learning-curve figures: plotly for the dashboard, matplotlib for exported PNG/SVG files."""
 
+import hashlib
 from pathlib import Path
 
 import pandas as pd
@@ -15,7 +16,33 @@ PALETTE = [
     "#17becf",
     "#e377c2",
     "#7f7f7f",
+    "#bcbd22",
 ]
+# One colour per variant in every panel, page and exported figure. History 2 of the edge task
+# is the 2d cell of the observation panel, so h2 and 2d share theirs.
+VARIANT_COLORS = {
+    "2d": "#1f77b4",
+    "h2": "#1f77b4",
+    "1d": "#d62728",
+    "d": "#2ca02c",
+    "b": "#9467bd",
+    "2dsp": "#ff7f0e",
+    "h8": "#8c564b",
+    "h4": "#17becf",
+    "2dsp-count": "#e377c2",
+    "sensor": "#7f7f7f",
+    "2dsp-nopath": "#bcbd22",
+}
+
+
+def variant_color(variant: str) -> str:
+    """The variant's colour: fixed for the paper's variants, else a stable pick by its name."""
+    if variant in VARIANT_COLORS:
+        return VARIANT_COLORS[variant]
+    digest = hashlib.sha256(variant.encode()).digest()
+    return PALETTE[int.from_bytes(digest[:4], "big") % len(PALETTE)]
+
+
 PANEL_TITLES = {
     "edge-history": "edge task: history length (2d)",
     "edge-obs": "edge task: observation models (history 2)",
@@ -29,8 +56,8 @@ def curve_figure(
 ) -> go.Figure:
     """One line per variant with a filled mean +/- 1 std band; seeds counted in the legend."""
     figure = go.Figure()
-    for index, (variant, group) in enumerate(curves.groupby("variant", sort=False)):
-        color = PALETTE[index % len(PALETTE)]
+    for variant, group in curves.groupby("variant", sort=False):
+        color = variant_color(variant)
         group = group.sort_values(x)
         seeds = int(group["seeds"].max())
         upper, lower = group["mean"] + group["std"], group["mean"] - group["std"]
@@ -82,9 +109,9 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
     fig, axes = plt.subplots(1, len(parts), figsize=(5 * len(parts), 3.8), squeeze=False)
     for ax, part in zip(axes[0], parts, strict=True):
         panel = curves[curves.part == part]
-        for index, (variant, group) in enumerate(panel.groupby("variant", sort=False)):
+        for variant, group in panel.groupby("variant", sort=False):
             group = group.sort_values(x)
-            color = PALETTE[index % len(PALETTE)]
+            color = variant_color(variant)
             ax.plot(
                 group[x],
                 group["mean"],
