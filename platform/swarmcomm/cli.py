@@ -423,10 +423,10 @@ def cmd_ui(args: argparse.Namespace) -> int:
     # A browser of runs needs no background job workers.
     env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
-    for experiment in ours:
+    for experiment in ours:  # MLflow 3 opens its GenAI view unless the address asks for runs
         print(
             f"  {experiment.name}: http://{args.host}:{args.port}/#/experiments/"
-            f"{experiment.experiment_id}",
+            f"{experiment.experiment_id}?workflowType=machine_learning",
             flush=True,
         )
     return serve(command, env)
