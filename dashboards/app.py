@@ -27,7 +27,15 @@ from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn import load_policy
 from swarmcomm.render import write_gif
-from swarmcomm.runs.registry import ExperimentError, experiments_dir, list_sweeps, load_sweep
+from swarmcomm.runs.invocations import invocation_id, recorded_invocations
+from swarmcomm.runs.registry import (
+    ExperimentError,
+    Sweep,
+    experiments_dir,
+    list_sweeps,
+    load_sweep,
+)
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
 from swarmcomm.runs.tracking import (
     CHECKPOINT_DIR,
     LAST_CHECKPOINT,
@@ -70,16 +78,37 @@ def client(uri: str):
     return open_store(uri)
 
 
-def load(uri: str, sweep_name: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+@st.cache_data(ttl=10, show_spinner=False)
+def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
+    """Label -> sweep: every invocation recorded in the store (latest first), then the
+    experiment files never run, at their own settings. ``experiments`` keys the cache only."""
+    recorded = recorded_invocations(client(uri), SWEEP_EXPERIMENT)
+    choices = {inv.sweep.label: inv.sweep for inv in reversed(recorded)}
+    ran = {sweep.name for sweep in choices.values()}
+    for name in list_sweeps():
+        if name in ran:
+            continue
+        try:
+            sweep = load_sweep(name)
+        except ExperimentError:
+            continue  # shown with its error on the Sweeps page
+        choices[f"{sweep.label} (not run yet)"] = sweep
+    return choices
+
+
+def choices(uri: str) -> dict[str, Sweep]:
+    return sweep_choices(uri, str(experiments_dir().resolve()))
+
+
+def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The sweep's runs and all their curve metrics (cached for 30 s)."""
-    return _load(uri, str(experiments_dir().resolve()), sweep_name)
+    return _load(uri, invocation_id(sweep), sweep)
 
 
 @st.cache_data(ttl=30, show_spinner="Loading runs from MLflow ...")
-def _load(uri: str, experiments: str, sweep_name: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    # ``experiments`` (the experiment-file folder) is part of the cache key only.
-    sweep = load_sweep(sweep_name)
-    runs = sweep_runs(client(uri), sweep)
+def _load(uri: str, ident: str, _sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
+    # The sweep is identified by ``ident`` (its name and cells); ``_sweep`` is not hashed.
+    runs = sweep_runs(client(uri), _sweep)
     histories = metric_histories(
         client(uri),
         list(runs["run_id"].dropna()),
@@ -88,26 +117,42 @@ def _load(uri: str, experiments: str, sweep_name: str) -> tuple[pd.DataFrame, pd
     return runs, histories
 
 
-def pick_sweep(key: str) -> str | None:
-    names = list_sweeps()
-    if not names:
-        st.info("No experiment files found in experiments/.")
+def wanted_label(options: dict[str, Sweep]) -> str | None:
+    """The option a link asks for: ``?sweep=paper&budget=quick&seeds=8`` (budget and seeds
+    optional)."""
+    params = st.query_params
+    name = params.get("sweep", "paper")
+    matches = [
+        label
+        for label, sweep in options.items()
+        if sweep.name == name
+        and params.get("budget") in (None, sweep.budget)
+        and params.get("seeds") in (None, str(sweep.seeds))
+    ]
+    return matches[0] if matches else None
+
+
+def pick_sweep(uri: str, key: str) -> Sweep | None:
+    options = choices(uri)
+    if not options:
+        st.info("No sweep recorded in the store and no experiment files in experiments/.")
         return None
-    wanted = st.query_params.get("sweep", "paper")  # e.g. ?page=Learning+curves&sweep=smoke
-    default = names.index(wanted) if wanted in names else 0
-    return st.selectbox("Sweep", names, index=default, key=key)
+    labels = list(options)
+    wanted = wanted_label(options)
+    index = labels.index(wanted) if wanted else 0
+    return options[st.selectbox("Sweep", labels, index=index, key=key)]
 
 
 def chosen_sweep(uri: str, key: str) -> tuple[str, pd.DataFrame, pd.DataFrame] | None:
     """The sweep picked on this page with its runs and histories, or None (and a message)."""
-    name = pick_sweep(key)
-    if name is None:
+    sweep = pick_sweep(uri, key)
+    if sweep is None:
         return None
-    runs, histories = load(uri, name)
+    runs, histories = load(uri, sweep)
     if runs["run_id"].isna().all():
-        no_runs_message(name)
+        no_runs_message(sweep.name)
         return None
-    return name, runs, histories
+    return sweep.name, runs, histories
 
 
 def no_runs_message(sweep_name: str) -> None:
@@ -119,17 +164,14 @@ def no_runs_message(sweep_name: str) -> None:
 
 def page_sweeps(uri: str) -> None:
     st.header("Sweeps")
+    st.caption("Every sweep invocation recorded in the store, then the experiment files not run.")
     rows = []
-    for name in list_sweeps():
-        try:
-            runs, _ = load(uri, name)
-        except ExperimentError as error:
-            rows.append({"sweep": name, "error": str(error)})
-            continue
-        counts = runs["status"].value_counts()
+    for label, sweep in choices(uri).items():
+        runs, _ = load(uri, sweep)
+        counts = runs.drop_duplicates("key")["status"].value_counts()
         rows.append(
             {
-                "sweep": name,
+                "sweep": label,
                 "cells": len(runs),
                 "unique": runs["key"].nunique(),
                 **{
@@ -138,6 +180,11 @@ def page_sweeps(uri: str) -> None:
                 },
             }
         )
+    for name in list_sweeps():
+        try:
+            load_sweep(name)
+        except ExperimentError as error:
+            rows.append({"sweep": name, "error": str(error)})
     st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
 
 

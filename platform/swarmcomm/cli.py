@@ -334,13 +334,14 @@ class SweepBar:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    from swarmcomm.runs.registry import load_sweep, unique_cells
+    from swarmcomm.runs.registry import unique_cells
     from swarmcomm.runs.sweep import cell_states
     from swarmcomm.runs.tracking import open_store
 
-    sweep = load_sweep(args.name, args.seeds, args.budget)
+    client = open_store(args.tracking_uri)
+    sweep = resolved(client, args.experiment, args.name, args.seeds, args.budget)
     cells = unique_cells(sweep)
-    states = cell_states(open_store(args.tracking_uri), args.experiment, cells)
+    states = cell_states(client, args.experiment, cells)
     print(
         f"{'sweep':14s} {'variant':10s} {'seed':>4s}  {'state':9s} {'iter':>5s} "
         f"{'return':>10s}  run"
@@ -358,6 +359,16 @@ def cmd_status(args: argparse.Namespace) -> int:
     }
     print("  ".join(f"{k} {v}" for k, v in counts.items()))
     return 0
+
+
+def resolved(client, experiment: str, name: str, seeds: int | None, budget: str | None):
+    """The sweep as recorded in the store (see `resolve_sweep`); says which when several are."""
+    from swarmcomm.runs.invocations import resolve_sweep
+
+    sweep, note = resolve_sweep(client, experiment, name, seeds, budget)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    return sweep
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -502,11 +513,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         sweep_runs,
     )
     from swarmcomm.analysis.figures import save_panels
-    from swarmcomm.runs.registry import load_sweep
     from swarmcomm.runs.tracking import open_store
 
-    sweep = load_sweep(args.sweep, args.seeds, args.budget)
     client = open_store(args.tracking_uri)
+    sweep = resolved(client, args.experiment, args.sweep, args.seeds, args.budget)
     runs = sweep_runs(client, sweep)
     histories = metric_histories(client, list(runs["run_id"].dropna()))
     curves = learning_curves(runs, histories, x=args.x)
@@ -654,6 +664,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--seeds", type=int)
     export.add_argument("--budget", choices=["smoke", "quick", "paper"])
     export.add_argument("--tracking-uri")
+    export.add_argument("--experiment", default="sweeps")
     export.set_defaults(func=cmd_export)
 
     evaluate = sub.add_parser(

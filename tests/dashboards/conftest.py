@@ -18,3 +18,18 @@ def filled_store(tmp_path_factory):
         executor.shutdown()
     mp.undo()
     return root
+
+
+@pytest.fixture(scope="session")
+def three_seed_store(tmp_path_factory):
+    """A store holding ``platform sweep smoke --seeds 3 --budget smoke`` and nothing else."""
+    root = tmp_path_factory.mktemp("store3")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
+    executor = LocalExecutor(2)
+    try:
+        run_sweep(load_sweep("smoke", seeds=3, budget_name="smoke"), executor)
+    finally:
+        executor.shutdown()
+    mp.undo()
+    return root

@@ -17,7 +17,9 @@ def open_page(page: str, sweep: str | None = "smoke") -> AppTest:
     at.run()
     at.sidebar.radio(key="page").set_value(page).run()
     if sweep and at.selectbox:
-        at.selectbox[0].set_value(sweep).run()
+        options = at.selectbox[0].options
+        label = next(o for o in options if o.split(" · ")[0] == sweep)  # "smoke · smoke · 2 seeds"
+        at.selectbox[0].set_value(label).run()
     assert not at.exception, [e.message for e in at.exception]
     return at
 
@@ -28,7 +30,7 @@ def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
     at = open_page(page, None if page == "Sweeps" else "smoke")
     if page == "Sweeps":
         table = at.dataframe[0].value
-        smoke = table[table.sweep == "smoke"].iloc[0]
+        smoke = table[table.sweep == "smoke · smoke · 2 seeds"].iloc[0]
         assert smoke["finished"] == 4
     if page == "Learning curves":
         charts = at.get("plotly_chart")
@@ -111,3 +113,25 @@ def test_export_of_a_sweep_without_runs_exits_2(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
     assert main(["export", "edge-history", "--out", str(tmp_path)]) == 2
     assert "no recorded runs" in capsys.readouterr().err
+
+
+def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monkeypatch):
+    """The store, not the experiment file (2 seeds), says what the smoke sweep holds."""
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(three_seed_store / "results"))
+    at = open_page("Sweeps", None)
+    table = at.dataframe[0].value
+    row = table[table.sweep == "smoke · smoke · 3 seeds"].iloc[0]
+    assert (row["cells"], row["finished"]) == (6, 6)
+    assert not table.sweep.str.startswith("smoke · smoke · 2 seeds").any()
+    assert "edge-history · paper · 8 seeds (not run yet)" in set(table.sweep)
+    for page in ("Learning curves", "Comparison", "Export"):
+        at = AppTest.from_file(APP, default_timeout=180)
+        at.query_params["page"] = page
+        at.query_params["sweep"] = "smoke"  # a link: the recorded invocation is picked
+        at.run()
+        assert not at.exception, [e.message for e in at.exception]
+        assert at.selectbox[0].value == "smoke · smoke · 3 seeds", page
+        if page == "Learning curves":
+            assert "(n=3)" in at.get("plotly_chart")[0].proto.spec
+        if page == "Comparison":
+            assert (at.dataframe[0].value["seeds"] == 3).all()

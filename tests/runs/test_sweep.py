@@ -265,3 +265,37 @@ def test_a_sweep_without_a_terminal_prints_plain_progress_as_it_goes(store):
     assert any("tiny/default seed 1 started" in line for line in lines)
     assert any(line.split(" ", 1)[1].startswith("cells: ") for line in lines[:-1])
     assert lines[-1] == "sweep tiny: 2 finished, 0 failed of 2 cells"
+
+
+def test_status_shows_the_recorded_invocation_and_a_resumed_runs_iteration(store, capsys):
+    from swarmcomm.cli import main
+
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
+    executor = LocalExecutor(2)
+    try:
+        run_sweep(load_sweep("tiny", seeds=3), executor)  # the file says 2 seeds
+    finally:
+        executor.shutdown()
+    capsys.readouterr()
+    assert main(["status", "tiny"]) == 0
+    out, err = capsys.readouterr()
+    rows = out.strip().splitlines()[1:-1]
+    assert [row.split()[2] for row in rows] == ["0", "1", "2"] and not err
+    assert all(row.split()[3:5] == ["finished", "2"] for row in rows)
+
+    run_id = rows[0].split()[-1]
+    assert main(["train", "--resume", run_id, "--iterations", "4"]) == 0
+    executor = LocalExecutor(1)
+    try:
+        run_sweep(load_sweep("tiny", seeds=1), executor)  # a second invocation
+    finally:
+        executor.shutdown()
+    capsys.readouterr()
+    assert main(["status", "tiny"]) == 0
+    out, err = capsys.readouterr()
+    assert "2 invocations of tiny are recorded; showing the latest, tiny · smoke · 1 seeds" in err
+    assert len(out.strip().splitlines()) == 3
+    assert main(["status", "tiny", "--seeds", "3"]) == 0
+    out, _ = capsys.readouterr()
+    first = next(row for row in out.splitlines() if row.endswith(run_id))
+    assert first.split()[3:5] == ["finished", "4"]  # the resumed run's iteration, not 2

@@ -75,6 +75,14 @@ class Sweep:
     cells: tuple[Cell, ...]
     parts: tuple[str, ...]  # the sweeps it consists of (itself for a grid file)
     baseline: str | None = None  # the variant the others are compared with, if any
+    budget: str = ""  # the resolved budget ("paper", or "paper+quick" for mixed parts)
+    seeds: int = 0  # seeds per variant (0 when the parts differ)
+
+    @property
+    def label(self) -> str:
+        """How a person names this invocation, e.g. ``paper · quick · 8 seeds``."""
+        seeds = f"{self.seeds} seeds" if self.seeds else "mixed seeds"
+        return f"{self.name} · {self.budget} · {seeds}"
 
     def variants(self) -> list[str]:
         """Variant names, qualified by their part (``edge-obs/2d``) in a multi-part sweep."""
@@ -137,7 +145,11 @@ def _load_include(path, name, description, data, seeds, budget_name, stack) -> S
         raise ExperimentError(f"{path}: field 'include' must be a non-empty list of sweep names")
     parts = [_load(part, seeds, budget_name, (*stack, name)) for part in include]
     cells = tuple(cell for part in parts for cell in part.cells)
-    return Sweep(name, description, cells, tuple(p for part in parts for p in part.parts))
+    budgets = "+".join(dict.fromkeys(part.budget for part in parts))
+    part_seeds = {part.seeds for part in parts}
+    n_seeds = part_seeds.pop() if len(part_seeds) == 1 else 0
+    names = tuple(p for part in parts for p in part.parts)
+    return Sweep(name, description, cells, names, budget=budgets, seeds=n_seeds)
 
 
 def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
@@ -199,7 +211,7 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
         raise ExperimentError(
             f"{path}: field 'baseline' is {baseline!r}; allowed: {', '.join(variants)}"
         )
-    return Sweep(name, description, tuple(cells), (name,), baseline)
+    return Sweep(name, description, tuple(cells), (name,), baseline, chosen_budget, n_seeds)
 
 
 def _arms(path: Path, data: dict, config_fields: set[str]) -> dict[str, dict]:

@@ -27,6 +27,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
 from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.invocations import record_invocation
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.tracking import experiment_id, open_store
 
@@ -140,7 +141,7 @@ def run_cell(job: CellJob) -> str:
 
     def heartbeat(recorder_tags: Callable[[dict], None]):
         def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:
-            recorder_tags({HEARTBEAT_TAG: f"{time.time():.3f}", "iteration": str(iteration)})
+            recorder_tags({HEARTBEAT_TAG: f"{time.time():.3f}"})  # the run sets "iteration"
 
         return progress
 
@@ -217,24 +218,6 @@ class SweepReport:
     running: tuple[str, ...] = ()  # "variant seed N: iteration I, return R" per running cell
 
 
-def sweep_parent_run(client: MlflowClient, experiment: str, sweep: Sweep) -> str:
-    """The sweep's own MLflow run (reused across invocations)."""
-    exp_id = experiment_id(client, experiment)
-    found = client.search_runs(
-        [exp_id], filter_string=f"tags.kind = 'sweep' and tags.sweep = '{sweep.name}'"
-    )
-    if found:
-        run_id = found[0].info.run_id
-        client.update_run(run_id, status="RUNNING")
-        return run_id
-    run = client.create_run(
-        exp_id,
-        run_name=f"sweep-{sweep.name}",
-        tags={"kind": "sweep", "sweep": sweep.name, "description": sweep.description},
-    )
-    return run.info.run_id
-
-
 def run_sweep(
     sweep: Sweep,
     executor,
@@ -251,7 +234,7 @@ def run_sweep(
     client = open_store(tracking_uri)  # creates the store once, before any worker touches it
     uri = client.tracking_uri
     cells = schedule(unique_cells(sweep))
-    parent = sweep_parent_run(client, experiment, sweep)
+    parent = record_invocation(client, experiment, sweep)
     futures: dict[str, object] = {}
     gave_up: set[str] = set()
     local_failures: Counter = Counter()  # failures before a run existed (e.g. a bad config)

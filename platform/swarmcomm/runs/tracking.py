@@ -33,6 +33,8 @@ def default_tracking_uri() -> str:
 def open_store(tracking_uri: str | None = None) -> MlflowClient:
     """A client on the tracking store; the local sqlite store is created when missing."""
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+    # Reading a small record or checkpoint needs no progress bar on stderr.
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     uri = tracking_uri or default_tracking_uri()
     if uri.startswith("sqlite:///"):
         path = uri.removeprefix("sqlite:///").split("?")[0]

@@ -82,6 +82,7 @@ def _drive(
         while trainer.iteration < config.iterations:
             metrics = trainer.iterate()
             recorder.log_metrics(metrics, step=trainer.iteration)
+            recorder.set_tags({"iteration": str(trainer.iteration)})
             curve.append({"iteration": trainer.iteration, **metrics})
             if progress:
                 progress(trainer.iteration, config.iterations, metrics)
