@@ -46,7 +46,7 @@ def test_overrides_of_seeds_and_budget_change_the_cells():
 def test_arms_are_named_variants_with_their_own_settings():
     sweep = load_sweep("link-ablations")
     variants = sweep.variants()
-    assert variants[:3] == ["faithful", "central", "combined"] and "ep8" in variants
+    assert variants[:3] == ["faithful", "r024", "r022"] and "ep8" in variants
     assert sweep.baseline == "faithful"
     by_variant = {c.variant: c.config for c in sweep.cells if c.seed == 0}
     faithful = by_variant["faithful"]
