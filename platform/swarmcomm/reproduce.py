@@ -15,7 +15,7 @@ trained again and policies already evaluated on a size are not evaluated again.
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pandas as pd
@@ -56,6 +56,7 @@ SWEEP = "paper"
 # The cells whose final policies are run on other swarm sizes: (panel, variant).
 SIZE_CELLS = [("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")]
 EVAL_SEED = 12345
+ABLATION_EPISODES = 20  # each ablation run's mean actions on this many fresh placements
 TEMPLATE = """# Reproducing the paper
 
 Regenerate everything below with `platform reproduce` (see the commands in the README).
@@ -359,9 +360,10 @@ def ablation_block(
         finals[metric] = final_values(runs, histories, metric)
     rows = []
     finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    at_least = replace(options, episodes=max(options.episodes, ABLATION_EPISODES))
     for cell in finished.itertuples():
         n_agents = baseline["n_agents"]
-        evaluated = evaluated_rows(client, cell.run_id, options, log, sizes=[n_agents])
+        evaluated = evaluated_rows(client, cell.run_id, at_least, log, sizes=[n_agents])
         rows.append({"variant": cell.variant, "seed": cell.seed, **evaluated[0]})
     variants = part_variants(sweep, sweep.name)
     task = baseline["task"]
