@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmcomm.env import SwarmEnv, make_env
+from swarmcomm.env import EnvConfig, SwarmEnv, make_env
 from swarmcomm.protocols import PROTOCOLS
 from swarmcomm.render import write_gif
 from swarmcomm.runs.paths import results_dir
@@ -53,14 +53,23 @@ def demo_setup(args: argparse.Namespace):
         from swarmcomm.runs.policies import load_policy_file
 
         config, policy = load_policy_file(Path(args.checkpoint))
-        env = SwarmEnv(config.env_config(n_envs=1, n_agents=args.agents, seed=args.seed))
+        env_config = config.env_config(n_envs=1, n_agents=args.agents, seed=args.seed)
+        # The last frame of one episode shows its end, not the next episode's placement.
+        env = SwarmEnv(env_config, auto_reset=args.steps > env_config.episode_steps)
 
         def mean_action(obs: np.ndarray) -> np.ndarray:
             with torch.no_grad():
                 return policy.mean_action(torch.from_numpy(obs)).numpy()
 
         return env, mean_action, f"the policy's mean actions, {Path(args.checkpoint).name}"
-    env = make_env(args.task, args.protocol, args.history, n_agents=args.agents, seed=args.seed)
+    env = make_env(
+        args.task,
+        args.protocol,
+        args.history,
+        n_agents=args.agents,
+        seed=args.seed,
+        auto_reset=args.steps > EnvConfig.episode_steps,
+    )
     if args.controller == "chain":
         from swarmcomm.learn.scripted import ChainController
 
