@@ -16,6 +16,7 @@ import streamlit as st
 import torch
 
 from swarmcomm.analysis import (
+    HistoryCache,
     check_claims,
     final_performance,
     final_values,
@@ -27,7 +28,7 @@ from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn import load_policy
 from swarmcomm.render import write_gif
-from swarmcomm.runs.invocations import invocation_id, recorded_invocations
+from swarmcomm.runs.invocations import recorded_invocations
 from swarmcomm.runs.registry import (
     ExperimentError,
     Sweep,
@@ -100,21 +101,26 @@ def choices(uri: str) -> dict[str, Sweep]:
     return sweep_choices(uri, str(experiments_dir().resolve()))
 
 
+LIVE_EVERY_S = 5.0  # refresh period of a page while its sweep has running cells
+
+
+@st.cache_resource
+def history_cache(uri: str) -> HistoryCache:
+    return HistoryCache(client(uri))
+
+
 def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The sweep's runs and all their curve metrics (cached for 30 s)."""
-    return _load(uri, invocation_id(sweep), sweep)
+    """The sweep's runs and their curve metrics; finished runs' histories are read only once."""
+    runs = sweep_runs(client(uri), sweep)
+    return runs, history_cache(uri).histories(runs)
 
 
-@st.cache_data(ttl=30, show_spinner="Loading runs from MLflow ...")
-def _load(uri: str, ident: str, _sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
-    # The sweep is identified by ``ident`` (its name and cells); ``_sweep`` is not hashed.
-    runs = sweep_runs(client(uri), _sweep)
-    histories = metric_histories(
-        client(uri),
-        list(runs["run_id"].dropna()),
-        ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality"),
-    )
-    return runs, histories
+def live_every(runs: pd.DataFrame, key: str) -> float | None:
+    """While cells run, a toggle (on by default) refreshes the page every few seconds."""
+    if not (runs["status"] == "RUNNING").any():
+        return None
+    live = st.toggle(f"live: refresh every {LIVE_EVERY_S:.0f} s while cells run", True, key=key)
+    return LIVE_EVERY_S if live else None
 
 
 def wanted_label(options: dict[str, Sweep]) -> str | None:
@@ -143,7 +149,7 @@ def pick_sweep(uri: str, key: str) -> Sweep | None:
     return options[st.selectbox("Sweep", labels, index=index, key=key)]
 
 
-def chosen_sweep(uri: str, key: str) -> tuple[str, pd.DataFrame, pd.DataFrame] | None:
+def chosen_sweep(uri: str, key: str) -> tuple[Sweep, pd.DataFrame, pd.DataFrame] | None:
     """The sweep picked on this page with its runs and histories, or None (and a message)."""
     sweep = pick_sweep(uri, key)
     if sweep is None:
@@ -152,7 +158,7 @@ def chosen_sweep(uri: str, key: str) -> tuple[str, pd.DataFrame, pd.DataFrame] |
     if runs["run_id"].isna().all():
         no_runs_message(sweep.name)
         return None
-    return sweep.name, runs, histories
+    return sweep, runs, histories
 
 
 def no_runs_message(sweep_name: str) -> None:
@@ -165,27 +171,35 @@ def no_runs_message(sweep_name: str) -> None:
 def page_sweeps(uri: str) -> None:
     st.header("Sweeps")
     st.caption("Every sweep invocation recorded in the store, then the experiment files not run.")
-    rows = []
-    for label, sweep in choices(uri).items():
-        runs, _ = load(uri, sweep)
-        counts = runs.drop_duplicates("key")["status"].value_counts()
-        rows.append(
-            {
-                "sweep": label,
-                "cells": len(runs),
-                "unique": runs["key"].nunique(),
-                **{
-                    s.lower(): int(counts.get(s, 0))
-                    for s in ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
-                },
-            }
-        )
-    for name in list_sweeps():
-        try:
-            load_sweep(name)
-        except ExperimentError as error:
-            rows.append({"sweep": name, "error": str(error)})
-    st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
+    options = choices(uri)
+    tables = {label: sweep_runs(client(uri), sweep) for label, sweep in options.items()}
+    every = live_every(pd.concat(tables.values()), "live_sweeps") if tables else None
+
+    @st.fragment(run_every=every)
+    def table() -> None:
+        rows = []
+        for label, sweep in options.items():
+            runs = sweep_runs(client(uri), sweep)
+            counts = runs.drop_duplicates("key")["status"].value_counts()
+            rows.append(
+                {
+                    "sweep": label,
+                    "cells": len(runs),
+                    "unique": runs["key"].nunique(),
+                    **{
+                        s.lower(): int(counts.get(s, 0))
+                        for s in ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
+                    },
+                }
+            )
+        for name in list_sweeps():
+            try:
+                load_sweep(name)
+            except ExperimentError as error:
+                rows.append({"sweep": name, "error": str(error)})
+        st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
+
+    table()
 
 
 def page_curves(uri: str) -> None:
@@ -193,22 +207,34 @@ def page_curves(uri: str) -> None:
     chosen = chosen_sweep(uri, "curves_sweep")
     if chosen is None:
         return
-    _, runs, histories = chosen
+    sweep, runs, _ = chosen
     c1, c2, c3 = st.columns(3)
     x = c1.radio("x axis", ["iteration", "env_steps"], horizontal=True)
     metric = c2.selectbox("metric", ["return_mean", "edges", "too_close", "linked", "link_quality"])
     smoothing = c3.slider("smoothing (iterations)", 1, 25, 1)
-    curves = learning_curves(runs, histories, metric, x, smoothing)
-    if curves.empty:
-        st.info(f"No `{metric}` recorded for these runs.")
-        return
-    parts = list(dict.fromkeys(curves["part"]))
-    columns = st.columns(len(parts))
-    for column, part in zip(columns, parts, strict=True):
-        figure = curve_figure(
-            curves[curves.part == part], x, PANEL_TITLES.get(part, part), metric.replace("_", " ")
-        )
-        column.plotly_chart(figure, width="stretch", key=f"curve-{part}")
+    every = live_every(runs, "live_curves")
+
+    @st.fragment(run_every=every)
+    def charts() -> None:
+        fresh, histories = load(uri, sweep)  # finished runs come from the cache
+        curves = learning_curves(fresh, histories, metric, x, smoothing)
+        if curves.empty:
+            st.info(f"No `{metric}` recorded for these runs.")
+            return
+        parts = list(dict.fromkeys(curves["part"]))
+        columns = st.columns(len(parts))
+        for column, part in zip(columns, parts, strict=True):
+            figure = curve_figure(
+                curves[curves.part == part],
+                x,
+                PANEL_TITLES.get(part, part),
+                metric.replace("_", " "),
+            )
+            column.plotly_chart(figure, width="stretch", key=f"curve-{part}")
+        latest = int(histories["step"].max()) if len(histories) else 0
+        st.caption(f"latest iteration recorded: {latest}")
+
+    charts()
 
 
 def page_comparison(uri: str) -> None:
@@ -361,7 +387,8 @@ def page_export(uri: str) -> None:
     chosen = chosen_sweep(uri, "export_sweep")
     if chosen is None:
         return
-    name, runs, histories = chosen
+    sweep, runs, histories = chosen
+    name = sweep.name
     curves = learning_curves(runs, histories)
     st.download_button(
         "aggregated curves (CSV)",

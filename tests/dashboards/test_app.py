@@ -135,3 +135,23 @@ def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monk
             assert "(n=3)" in at.get("plotly_chart")[0].proto.spec
         if page == "Comparison":
             assert (at.dataframe[0].value["seeds"] == 3).all()
+
+
+def test_pages_offer_live_refresh_only_while_cells_run(filled_store, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    at = open_page("Learning curves")
+    assert not at.toggle  # every smoke cell is finished: nothing to watch
+    client = MlflowClient(f"sqlite:///{filled_store / 'results' / 'mlflow.db'}")
+    run_id = load_sweep_run_ids()[0]
+    client.update_run(run_id, "RUNNING")
+    try:
+        for page in ("Learning curves", "Sweeps"):
+            at = open_page(page, None if page == "Sweeps" else "smoke")
+            assert at.toggle and at.toggle[0].value is True, page  # on by default
+            assert "refresh every 5 s" in at.toggle[0].label
+            at.toggle[0].set_value(False).run()  # paused
+            assert not at.exception
+    finally:
+        client.set_terminated(run_id, "FINISHED")

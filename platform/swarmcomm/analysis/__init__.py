@@ -1,7 +1,7 @@
 """Analysis: sweep runs and curves from MLflow into pandas, statistics, the paper's claims."""
 
 from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims
-from swarmcomm.analysis.load import CURVE_METRICS, metric_histories, sweep_runs
+from swarmcomm.analysis.load import CURVE_METRICS, HistoryCache, metric_histories, sweep_runs
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
     compare,
@@ -24,6 +24,7 @@ __all__ = [
     "final_values",
     "iqm",
     "learning_curves",
+    "HistoryCache",
     "metric_histories",
     "sweep_runs",
 ]

@@ -115,3 +115,31 @@ def _sqlite_histories(uri: str, run_ids: list[str], metrics: tuple[str, ...]) ->
             return pd.read_sql(query, connection, params={"runs": run_ids, "keys": list(metrics)})
     finally:
         engine.dispose()
+
+
+class HistoryCache:
+    """Metric histories for pages that refresh: a finished run's history is read once, only
+    unfinished runs are read again on each call."""
+
+    def __init__(self, client: MlflowClient, metrics: tuple[str, ...] = CURVE_METRICS) -> None:
+        self.client = client
+        self.metrics = metrics
+        self._finished: dict[str, pd.DataFrame] = {}
+
+    def histories(self, runs: pd.DataFrame) -> pd.DataFrame:
+        """`metric_histories` of the runs in ``runs`` (a `sweep_runs` frame)."""
+        ids = list(dict.fromkeys(runs["run_id"].dropna()))
+        finished = set(runs.loc[runs["status"] == "FINISHED", "run_id"])
+        missing = [i for i in ids if i in finished and i not in self._finished]
+        if missing:
+            frame = metric_histories(self.client, missing, self.metrics)
+            groups = dict(iter(frame.groupby("run_id")))
+            for run_id in missing:
+                self._finished[run_id] = groups.get(run_id, frame.iloc[:0])
+        parts = [self._finished[i] for i in ids if i in self._finished]
+        live = [i for i in ids if i not in finished]
+        if live:
+            parts.append(metric_histories(self.client, live, self.metrics))
+        if not parts:
+            return metric_histories(self.client, [], self.metrics)
+        return pd.concat(parts, ignore_index=True)
