@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import streamlit as st
-import torch
 
 from swarmcomm.analysis import (
     HistoryCache,
@@ -25,9 +24,6 @@ from swarmcomm.analysis import (
     sweep_runs,
 )
 from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
-from swarmcomm.env import SwarmEnv
-from swarmcomm.learn import load_policy
-from swarmcomm.render import write_gif
 from swarmcomm.runs.invocations import recorded_invocations
 from swarmcomm.runs.registry import (
     ExperimentError,
@@ -340,6 +336,12 @@ def replay(
     uri: str, run_id: str, checkpoint: str, seed: int, every: int
 ) -> tuple[bytes, list[float]]:
     """One episode of a checkpoint's policy (mean actions): GIF bytes and reward per step."""
+    import torch  # here, not at the top: the other pages never need it
+
+    from swarmcomm.env import SwarmEnv
+    from swarmcomm.learn import load_policy
+    from swarmcomm.render import write_gif
+
     config, policy = load_policy(load_checkpoint(client(uri), run_id, checkpoint))
     env = SwarmEnv(config.env_config(n_envs=1, seed=seed))
     obs = env.reset()

@@ -1,25 +1,32 @@
-"""Learning: the weight-sharing history policy, TRPO with parameter sharing, GAE, the trainer."""
+"""Learning: the weight-sharing history policy, TRPO with parameter sharing, GAE, the trainer.
+
+The configuration is imported at once; everything that needs torch on first use, so that
+reading the store (the dashboard, ``platform status``) does not pay for importing torch.
+"""
+
+import importlib
 
 from swarmcomm.learn.config import BUDGETS, TrainConfig, budget
-from swarmcomm.learn.evaluate import evaluate_policy, evaluate_random
-from swarmcomm.learn.gae import gae
-from swarmcomm.learn.policy import HistoryNet, HistoryPolicy, ValueNet
-from swarmcomm.learn.trainer import Trainer, load_policy
-from swarmcomm.learn.trpo import conjugate_gradient, fisher_vector_product, trpo_step
 
-__all__ = [
-    "BUDGETS",
-    "HistoryNet",
-    "HistoryPolicy",
-    "TrainConfig",
-    "Trainer",
-    "ValueNet",
-    "budget",
-    "conjugate_gradient",
-    "evaluate_policy",
-    "evaluate_random",
-    "fisher_vector_product",
-    "gae",
-    "load_policy",
-    "trpo_step",
-]
+_LAZY = {
+    "evaluate_policy": "swarmcomm.learn.evaluate",
+    "evaluate_random": "swarmcomm.learn.evaluate",
+    "gae": "swarmcomm.learn.gae",
+    "HistoryNet": "swarmcomm.learn.policy",
+    "HistoryPolicy": "swarmcomm.learn.policy",
+    "ValueNet": "swarmcomm.learn.policy",
+    "Trainer": "swarmcomm.learn.trainer",
+    "load_policy": "swarmcomm.learn.trainer",
+    "conjugate_gradient": "swarmcomm.learn.trpo",
+    "fisher_vector_product": "swarmcomm.learn.trpo",
+    "trpo_step": "swarmcomm.learn.trpo",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'swarmcomm.learn' has no attribute {name!r}")
+
+
+__all__ = ["BUDGETS", "TrainConfig", "budget", *_LAZY]

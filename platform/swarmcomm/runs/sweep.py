@@ -26,7 +26,6 @@ from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
-from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.invocations import record_invocation
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.tracking import experiment_id, open_store
@@ -138,6 +137,7 @@ CURRENT_RUN: dict[str, str] = {}
 
 def run_cell(job: CellJob) -> str:
     """Train (or resume) one cell; returns its run id. Runs inside a worker."""
+    from swarmcomm.runs import train as runs_train  # torch: in workers, not in the readers
 
     def heartbeat(recorder_tags: Callable[[dict], None]):
         def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:

@@ -12,7 +12,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import torch
 from mlflow.entities import Metric, Param, RunTag
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
@@ -146,6 +145,8 @@ class RunRecorder:
         """Store ``checkpoints/iter_XXXXX.pt`` and refresh ``checkpoints/last.pt``."""
         with tempfile.TemporaryDirectory() as tmp:
             numbered = Path(tmp) / f"iter_{iteration:05d}.pt"
+            import torch
+
             torch.save(state, numbered)
             last = Path(tmp) / LAST_CHECKPOINT
             last.write_bytes(numbered.read_bytes())
@@ -163,4 +164,6 @@ def load_checkpoint(client: MlflowClient, run_id: str, name: str = LAST_CHECKPOI
             path = client.download_artifacts(run_id, f"{CHECKPOINT_DIR}/{name}", tmp)
         except Exception as error:  # MLflow raises several types for a missing artifact
             raise ValueError(f"run {run_id} has no checkpoint {CHECKPOINT_DIR}/{name}") from error
+        import torch
+
         return torch.load(path, weights_only=True)

@@ -1,0 +1,155 @@
+"""How long a fresh dashboard server takes to show its first pages in a real browser.
+
+Fills a fresh store with a recorded paper-sized sweep (88 cell runs x 200 iterations of the
+plotted metrics), starts ``platform dashboard`` on it, waits for its health check, then loads
+the Sweeps page and the sweep's Learning curves page in headless Chromium, each in a new browser
+profile, until the page's table or chart is in the DOM. Prints seconds from the health check
+(first view: the server's first script run, imports included) and for a second visit.
+
+    python benchmarks/dashboard_first_view.py [--runs 88] [--iterations 200]
+"""
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+from mlflow.entities import Metric
+
+FLAGS = [
+    "--headless=old",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1400,900",
+    "--virtual-time-budget=10000",
+]
+METRICS = ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality")
+# The paper grid's 11 distinct variants (x 8 seeds = its 88 unique runs).
+PAPER_VARIANTS = [
+    *[("edge", "2d", h) for h in (2, 4, 8)],
+    *[("edge", p, 2) for p in ("1d", "d", "b", "sensor")],
+    *[("link", p, 2) for p in ("sensor", "1d", "2d", "2dsp")],
+]
+
+
+def fill(root: Path, runs: int, iterations: int) -> None:
+    """A recorded sweep ``bench`` of ``runs`` finished cells (synthetic metrics)."""
+    from swarmcomm.runs.invocations import record_invocation
+    from swarmcomm.runs.registry import load_sweep
+    from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+    from swarmcomm.runs.tracking import experiment_id, open_store
+
+    seeds = max(1, runs // len(PAPER_VARIANTS))
+    arms = "".join(
+        f'[arms.{task}-{protocol}-h{history}]\ntask = "{task}"\nprotocol = "{protocol}"\n'
+        f"history = {history}\n"
+        for task, protocol, history in PAPER_VARIANTS
+    )
+    (root / "experiments").mkdir(parents=True)
+    (root / "experiments" / "bench.toml").write_text(f'budget = "paper"\nseeds = {seeds}\n{arms}')
+    os.environ["SWARMCOMM_EXPERIMENTS"] = str(root / "experiments")
+    client = open_store()
+    exp = experiment_id(client, SWEEP_EXPERIMENT)
+    sweep = load_sweep("bench")
+    parent = record_invocation(client, SWEEP_EXPERIMENT, sweep)
+    rng = np.random.default_rng(0)
+    seen = set()
+    for cell in sweep.cells:
+        seen.add(cell.key)
+        tags = {"kind": "cell", "run_key": cell.key, "mlflow.parentRunId": parent}
+        run = client.create_run(exp, tags=tags)
+        now = int(time.time() * 1000)
+        points = [
+            Metric(name, float(rng.normal()), now, step)
+            for step in range(1, iterations + 1)
+            for name in METRICS
+        ]
+        for start in range(0, len(points), 1000):
+            client.log_batch(run.info.run_id, metrics=points[start : start + 1000])
+        client.set_terminated(run.info.run_id, "FINISHED")
+    client.set_terminated(parent, "FINISHED")
+    print(f"store: {len(seen)} runs x {iterations} iterations x {len(METRICS)} metrics")
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def seconds_until(browser: str, url: str, marker: str, deadline_s: float = 120.0) -> float:
+    """Seconds until a fresh browser session's DOM of ``url`` holds ``marker``."""
+    start = time.perf_counter()
+    while time.perf_counter() - start < deadline_s:
+        with tempfile.TemporaryDirectory() as profile:
+            dom = subprocess.run(
+                [browser, *FLAGS, f"--user-data-dir={profile}", "--dump-dom", url],
+                capture_output=True,
+                text=True,
+                timeout=deadline_s,
+            ).stdout
+        if marker in dom:
+            return time.perf_counter() - start
+    return float("nan")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=88)
+    parser.add_argument("--iterations", type=int, default=200)
+    args = parser.parse_args()
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        sys.exit("needs chromium (apt-get install -y chromium)")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        os.environ["SWARMCOMM_RESULTS"] = str(root / "results")
+        os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+        fill(root, args.runs, args.iterations)
+        port = free_port()
+        server = subprocess.Popen(
+            [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        try:
+            started = time.perf_counter()
+            while True:
+                try:
+                    with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health") as r:
+                        if r.read() == b"ok":
+                            break
+                except OSError:
+                    time.sleep(0.2)
+            print(f"server healthy after {time.perf_counter() - started:.1f} s")
+            base = f"http://127.0.0.1:{port}"
+            pages = [
+                ("Sweeps", f"{base}/?page=Sweeps", "bench · paper"),
+                ("Learning curves", f"{base}/?page=Learning+curves&sweep=bench", "js-plotly-plot"),
+            ]
+            for visit in ("first view", "second visit"):
+                for name, url, marker in pages:
+                    seconds = seconds_until(browser, url, marker)
+                    print(f"{visit:12s} {name:16s} {seconds:6.1f} s")
+        finally:
+            os.killpg(server.pid, signal.SIGTERM)
+            server.wait(timeout=30)
+
+
+if __name__ == "__main__":
+    main()
