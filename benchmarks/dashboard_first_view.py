@@ -2,14 +2,17 @@
 
 Fills a fresh store with a recorded paper-sized sweep (88 cell runs x 200 iterations of the
 plotted metrics), starts ``platform dashboard`` on it, waits for its health check, then loads
-the Sweeps page and the sweep's Learning curves page in headless Chromium, each in a new browser
-profile, until the page's table or chart is in the DOM. Prints seconds from the health check
-(first view: the server's first script run, imports included) and for a second visit.
+the Sweeps page and the sweep's Learning curves page in headless Chromium (a new browser each,
+driven over its DevTools protocol, the DOM polled every 0.1 s), and prints the seconds from
+opening the page until its table or chart is in the DOM: the first view (the server's first
+script run, imports included, right after its health check) and a second visit.
 
     python benchmarks/dashboard_first_view.py [--runs 88] [--iterations 200]
 """
 
 import argparse
+import asyncio
+import json
 import os
 import shutil
 import signal
@@ -33,7 +36,6 @@ FLAGS = [
     "--disable-component-update",
     "--disable-sync",
     "--window-size=1400,900",
-    "--virtual-time-budget=10000",
 ]
 METRICS = ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality")
 # The paper grid's 11 distinct variants (x 8 seeds = its 88 unique runs).
@@ -91,20 +93,68 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def seconds_until(browser: str, url: str, marker: str, deadline_s: float = 120.0) -> float:
-    """Seconds until a fresh browser session's DOM of ``url`` holds ``marker``."""
-    start = time.perf_counter()
-    while time.perf_counter() - start < deadline_s:
-        with tempfile.TemporaryDirectory() as profile:
-            dom = subprocess.run(
-                [browser, *FLAGS, f"--user-data-dir={profile}", "--dump-dom", url],
-                capture_output=True,
-                text=True,
-                timeout=deadline_s,
-            ).stdout
-        if marker in dom:
-            return time.perf_counter() - start
-    return float("nan")
+class Browser:
+    """Headless Chromium driven over its DevTools protocol: open a page, poll its DOM."""
+
+    def __init__(self, binary: str) -> None:
+        self.port = free_port()
+        self.profile = tempfile.TemporaryDirectory(ignore_cleanup_errors=True)
+        self.process = subprocess.Popen(
+            [
+                binary,
+                *FLAGS,
+                f"--user-data-dir={self.profile.name}",
+                f"--remote-debugging-port={self.port}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/version").read()
+                return
+            except OSError:
+                time.sleep(0.1)
+        raise RuntimeError("chromium did not start")
+
+    def seconds_until(self, url: str, marker: str, deadline_s: float = 120.0) -> float:
+        """Seconds from opening ``url`` in a new tab until its DOM holds ``marker``."""
+        return asyncio.run(self._until(url, marker, deadline_s))
+
+    async def _until(self, url: str, marker: str, deadline_s: float) -> float:
+        import websockets
+
+        request = urllib.request.Request(
+            f"http://127.0.0.1:{self.port}/json/new?about:blank", method="PUT"
+        )
+        tab = json.loads(urllib.request.urlopen(request).read())
+        async with websockets.connect(tab["webSocketDebuggerUrl"], max_size=None) as ws:
+            ids = iter(range(1, 1_000_000))
+
+            async def call(method: str, **params):
+                ident = next(ids)
+                await ws.send(json.dumps({"id": ident, "method": method, "params": params}))
+                while True:
+                    reply = json.loads(await ws.recv())
+                    if reply.get("id") == ident:
+                        return reply.get("result", {})
+
+            start = time.perf_counter()
+            await call("Page.navigate", url=url)
+            check = f"document.documentElement.outerHTML.includes({json.dumps(marker)})"
+            while time.perf_counter() - start < deadline_s:
+                result = await call("Runtime.evaluate", expression=check, returnByValue=True)
+                if result.get("result", {}).get("value") is True:
+                    return time.perf_counter() - start
+                await asyncio.sleep(0.1)
+        return float("nan")
+
+    def close(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=30)
+        self.profile.cleanup()
 
 
 def main() -> None:
@@ -144,7 +194,11 @@ def main() -> None:
             ]
             for visit in ("first view", "second visit"):
                 for name, url, marker in pages:
-                    seconds = seconds_until(browser, url, marker)
+                    chrome = Browser(browser)  # a new browser: a new Streamlit session
+                    try:
+                        seconds = chrome.seconds_until(url, marker)
+                    finally:
+                        chrome.close()
                     print(f"{visit:12s} {name:16s} {seconds:6.1f} s")
         finally:
             os.killpg(server.pid, signal.SIGTERM)

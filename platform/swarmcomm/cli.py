@@ -453,6 +453,13 @@ def cmd_ui(args: argparse.Namespace) -> int:
 
 
 DASHBOARD_APP = Path(__file__).resolve().parents[2] / "dashboards" / "app.py"
+# Streamlit runs the app's script when the first browser connects; the modules it imports are
+# imported once per server. Importing them before the server starts makes the first view fast.
+DASHBOARD_PRELOAD = (
+    "import sys; import swarmcomm.analysis, swarmcomm.analysis.figures, "
+    "swarmcomm.runs.invocations, plotly.graph_objects, streamlit; "
+    "from streamlit.web.cli import main; sys.argv[0] = 'streamlit'; sys.exit(main())"
+)
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
@@ -461,8 +468,8 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
     uri = args.tracking_uri or open_store().tracking_uri
     command = [
         sys.executable,
-        "-m",
-        "streamlit",
+        "-c",
+        DASHBOARD_PRELOAD,
         "run",
         str(DASHBOARD_APP),
         "--server.address",
