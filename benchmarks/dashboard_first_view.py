@@ -11,10 +11,7 @@ script run, imports included, right after its health check) and a second visit.
 """
 
 import argparse
-import asyncio
-import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -26,17 +23,9 @@ from pathlib import Path
 import numpy as np
 from mlflow.entities import Metric
 
-FLAGS = [
-    "--headless=old",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--window-size=1400,900",
-]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from devtools import CHROMIUM, Browser, free_port  # noqa: E402  (the tests' DevTools helper)
+
 METRICS = ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality")
 # The paper grid's 11 distinct variants (x 8 seeds = its 88 unique runs).
 PAPER_VARIANTS = [
@@ -85,85 +74,12 @@ def fill(root: Path, runs: int, iterations: int) -> None:
     print(f"store: {len(seen)} runs x {iterations} iterations x {len(METRICS)} metrics")
 
 
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Browser:
-    """Headless Chromium driven over its DevTools protocol: open a page, poll its DOM."""
-
-    def __init__(self, binary: str) -> None:
-        self.port = free_port()
-        self.profile = tempfile.TemporaryDirectory(ignore_cleanup_errors=True)
-        self.process = subprocess.Popen(
-            [
-                binary,
-                *FLAGS,
-                f"--user-data-dir={self.profile.name}",
-                f"--remote-debugging-port={self.port}",
-                "about:blank",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        deadline = time.time() + 30
-        while time.time() < deadline:
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/version").read()
-                return
-            except OSError:
-                time.sleep(0.1)
-        raise RuntimeError("chromium did not start")
-
-    def seconds_until(self, url: str, marker: str, deadline_s: float = 120.0) -> float:
-        """Seconds from opening ``url`` in a new tab until its DOM holds ``marker``."""
-        return asyncio.run(self._until(url, marker, deadline_s))
-
-    async def _until(self, url: str, marker: str, deadline_s: float) -> float:
-        import websockets
-
-        request = urllib.request.Request(
-            f"http://127.0.0.1:{self.port}/json/new?about:blank", method="PUT"
-        )
-        tab = json.loads(urllib.request.urlopen(request).read())
-        async with websockets.connect(tab["webSocketDebuggerUrl"], max_size=None) as ws:
-            ids = iter(range(1, 1_000_000))
-
-            async def call(method: str, **params):
-                ident = next(ids)
-                await ws.send(json.dumps({"id": ident, "method": method, "params": params}))
-                while True:
-                    reply = json.loads(await ws.recv())
-                    if reply.get("id") == ident:
-                        return reply.get("result", {})
-
-            start = time.perf_counter()
-            await call("Page.navigate", url=url)
-            check = f"document.documentElement.outerHTML.includes({json.dumps(marker)})"
-            while time.perf_counter() - start < deadline_s:
-                result = await call("Runtime.evaluate", expression=check, returnByValue=True)
-                if result.get("result", {}).get("value") is True:
-                    return time.perf_counter() - start
-                await asyncio.sleep(0.1)
-        return float("nan")
-
-    def close(self) -> None:
-        self.process.terminate()
-        self.process.wait(timeout=30)
-        self.profile.cleanup()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=88)
     parser.add_argument("--iterations", type=int, default=200)
     args = parser.parse_args()
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
+    if CHROMIUM is None:
         sys.exit("needs chromium (apt-get install -y chromium)")
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -194,7 +110,7 @@ def main() -> None:
             ]
             for visit in ("first view", "second visit"):
                 for name, url, marker in pages:
-                    chrome = Browser(browser)  # a new browser: a new Streamlit session
+                    chrome = Browser()  # a new browser: a new Streamlit session
                     try:
                         seconds = chrome.seconds_until(url, marker)
                     finally:

@@ -52,19 +52,24 @@ def dashboard(filled_store):
         start_new_session=True,
     )
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health") as r:
-                    if r.read() == b"ok":
-                        break
-            except OSError:
-                assert server.poll() is None, server.stderr.read().decode()[-2000:]
-                time.sleep(1)
+        wait_healthy(port, server)
         yield f"http://127.0.0.1:{port}"
     finally:
         os.killpg(server.pid, signal.SIGINT)
         server.wait(timeout=30)
+
+
+def wait_healthy(port: int, server: subprocess.Popen, deadline_s: float = 120) -> None:
+    deadline = time.time() + deadline_s
+    while time.time() < deadline:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health") as r:
+                if r.read() == b"ok":
+                    return
+        except OSError:
+            assert server.poll() is None, "the dashboard server exited"
+            time.sleep(0.5)
+    raise AssertionError("the dashboard never answered its health check")
 
 
 def chromium(*args: str) -> subprocess.CompletedProcess:
@@ -105,3 +110,61 @@ def test_learning_curves_render_in_a_real_browser(dashboard):
 def not_blank(pixels: np.ndarray) -> bool:
     """A rendered chart has many colours; the loading skeleton has a handful of greys."""
     return len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50 and pixels.std() > 10
+
+
+@pytest.fixture
+def live_store(tmp_path):
+    """The smoke sweep recorded, one of its cells RUNNING with 3 iterations, the rest pending."""
+    from mlflow.entities import Metric
+
+    from swarmcomm.runs.invocations import record_invocation
+    from swarmcomm.runs.registry import load_sweep
+    from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+    from swarmcomm.runs.tracking import experiment_id, open_store
+
+    client = open_store(f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}")
+    sweep = load_sweep("smoke")
+    parent = record_invocation(client, SWEEP_EXPERIMENT, sweep)
+    cell = sweep.cells[0]
+    tags = {"kind": "cell", "run_key": cell.key, "mlflow.parentRunId": parent}
+    run_id = client.create_run(experiment_id(client, SWEEP_EXPERIMENT), tags=tags).info.run_id
+
+    def log(steps) -> None:
+        now = int(time.time() * 1000)
+        points = [Metric(m, float(s), now, s) for s in steps for m in ("return_mean", "env_steps")]
+        client.log_batch(run_id, metrics=points)
+
+    log(range(1, 4))
+    return tmp_path, log
+
+
+def test_a_live_page_shows_new_iterations_without_a_reload(live_store):
+    from devtools import Browser
+
+    root, log = live_store
+    port = free_port()
+    env = {**os.environ, "SWARMCOMM_RESULTS": str(root / "results")}
+    server = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    browser = None
+    try:
+        wait_healthy(port, server)
+        browser = Browser()
+        url = f"http://127.0.0.1:{port}/?page=Learning+curves&sweep=smoke"
+        seconds = browser.seconds_until(
+            url,
+            "latest iteration recorded: 3",
+            deadline_s=150,
+            then=(lambda: log([4, 5]), "latest iteration recorded: 5"),
+        )
+        assert seconds == seconds, "the page never showed the new iterations by itself"
+    finally:
+        if browser:
+            browser.close()
+        os.kill(server.pid, signal.SIGTERM)
+        server.wait(timeout=30)

@@ -1,0 +1,99 @@
+"""Headless Chromium driven over its DevTools protocol, for tests and benchmarks that wait on
+what a page shows (no fixed sleeps: the DOM is polled under one deadline)."""
+
+import asyncio
+import json
+import shutil
+import subprocess
+import tempfile
+import time
+import urllib.request
+
+from helpers import free_port
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+FLAGS = [
+    "--headless=old",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1400,900",
+]
+
+
+class Browser:
+    """Headless Chromium driven over its DevTools protocol: open a page, poll its DOM."""
+
+    def __init__(self, binary: str | None = CHROMIUM) -> None:
+        self.port = free_port()
+        self.profile = tempfile.TemporaryDirectory(ignore_cleanup_errors=True)
+        self.process = subprocess.Popen(
+            [
+                binary,
+                *FLAGS,
+                f"--user-data-dir={self.profile.name}",
+                f"--remote-debugging-port={self.port}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/version").read()
+                return
+            except OSError:
+                time.sleep(0.1)
+        raise RuntimeError("chromium did not start")
+
+    def seconds_until(self, url: str, marker: str, deadline_s: float = 120.0, then=None) -> float:
+        """Seconds from opening ``url`` in a new tab until its DOM holds ``marker`` (nan at the
+        deadline). ``then``: optional ``(action, marker)``: once the first marker shows, call
+        ``action()`` and wait, in the same page (no reload), for the second marker as well."""
+        return asyncio.run(self._until(url, marker, deadline_s, then))
+
+    async def _until(self, url: str, marker: str, deadline_s: float, then) -> float:
+        import websockets
+
+        request = urllib.request.Request(
+            f"http://127.0.0.1:{self.port}/json/new?about:blank", method="PUT"
+        )
+        tab = json.loads(urllib.request.urlopen(request).read())
+        async with websockets.connect(tab["webSocketDebuggerUrl"], max_size=None) as ws:
+            ids = iter(range(1, 1_000_000))
+
+            async def call(method: str, **params):
+                ident = next(ids)
+                await ws.send(json.dumps({"id": ident, "method": method, "params": params}))
+                while True:
+                    reply = json.loads(await ws.recv())
+                    if reply.get("id") == ident:
+                        return reply.get("result", {})
+
+            async def shows(text: str) -> bool:
+                check = f"document.documentElement.outerHTML.includes({json.dumps(text)})"
+                result = await call("Runtime.evaluate", expression=check, returnByValue=True)
+                return result.get("result", {}).get("value") is True
+
+            start = time.perf_counter()
+            await call("Page.navigate", url=url)
+            waiting = [marker] if then is None else [marker, then[1]]
+            while time.perf_counter() - start < deadline_s:
+                if await shows(waiting[0]):
+                    waiting.pop(0)
+                    if not waiting:
+                        return time.perf_counter() - start
+                    then[0]()
+                    continue
+                await asyncio.sleep(0.1)
+        return float("nan")
+
+    def close(self) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=30)
+        self.profile.cleanup()
