@@ -124,7 +124,7 @@ def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monk
     assert (row["cells"], row["finished"]) == (6, 6)
     assert not table.sweep.str.startswith("smoke · smoke · 2 seeds").any()
     assert "edge-history · paper · 8 seeds (not run yet)" in set(table.sweep)
-    for page in ("Learning curves", "Comparison", "Export"):
+    for page in ("Learning curves", "Comparison", "Export", "Run", "Replay"):
         at = AppTest.from_file(APP, default_timeout=180)
         at.query_params["page"] = page
         at.query_params["sweep"] = "smoke"  # a link: the recorded invocation is picked
@@ -135,6 +135,9 @@ def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monk
             assert "(n=3)" in at.get("plotly_chart")[0].proto.spec
         if page == "Comparison":
             assert (at.dataframe[0].value["seeds"] == 3).all()
+        if page in ("Run", "Replay"):
+            runs = at.selectbox[1].options  # every run of the invocation, seed 2 included
+            assert len(runs) == 6 and sum(" seed 2 " in r for r in runs) == 2, page
 
 
 def test_pages_offer_live_refresh_only_while_cells_run(filled_store, monkeypatch):

@@ -38,10 +38,14 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture
 def dashboard(filled_store):
+    yield from serve_dashboard(filled_store)
+
+
+def serve_dashboard(store):
     port = free_port()
     env = {
         **os.environ,
-        "SWARMCOMM_RESULTS": str(filled_store / "results"),
+        "SWARMCOMM_RESULTS": str(store / "results"),
         "MLFLOW_DISABLE_TELEMETRY": "true",
     }
     server = subprocess.Popen(
@@ -168,3 +172,15 @@ def test_a_live_page_shows_new_iterations_without_a_reload(live_store):
             browser.close()
         os.kill(server.pid, signal.SIGTERM)
         server.wait(timeout=30)
+
+
+def test_a_sweep_run_with_other_seeds_shows_its_seeds_in_the_legend(three_seed_store):
+    from devtools import Browser
+
+    for base in serve_dashboard(three_seed_store):
+        browser = Browser()
+        try:
+            url = f"{base}/?page=Learning+curves&sweep=smoke"
+            assert browser.seconds_until(url, "(n=3)", deadline_s=150) > 0  # not nan
+        finally:
+            browser.close()
