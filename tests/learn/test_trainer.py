@@ -40,5 +40,14 @@ def test_non_finite_training_is_reported():
     trainer = Trainer(CONFIG)
     with torch.no_grad():
         trainer.policy.log_std.fill_(float("nan"))
-    with pytest.raises((FloatingPointError, ValueError, RuntimeError)):
+    with pytest.raises(
+        FloatingPointError, match="training diverged at iteration 0: non-finite network parameters"
+    ):
         trainer.iterate()
+
+
+def test_non_finite_metrics_are_reported_with_their_names():
+    trainer = Trainer(CONFIG)
+    with pytest.raises(FloatingPointError, match=r"iteration 3: non-finite metrics \['kl'\]"):
+        trainer.iteration = 3
+        trainer._check_finite({"kl": float("inf"), "return_mean": 1.0})

@@ -77,7 +77,7 @@ def test_trpo_step_respects_the_kl_bound_and_improves_the_surrogate():
         assert stats.surrogate_gain > 0
         with torch.no_grad():
             measured = float(gaussian_kl(old, policy.trajectory_distribution(batch.pairs)))
-        assert measured <= 1.5 * max_kl
+        assert measured <= max_kl * (1 + 1e-9)  # the line search accepts KL <= max_kl only
         assert abs(measured - stats.kl) < 1e-9
 
 
@@ -90,3 +90,32 @@ def test_rejected_step_restores_the_parameters():
     assert not stats.step_accepted
     for old, new in zip(before, policy.parameters(), strict=True):
         assert torch.equal(old, new)
+
+
+def test_a_step_beyond_the_trust_region_is_rejected_and_the_parameters_restored():
+    """The line search measures the KL itself: a full step that the quadratic model
+    underestimates (the Fisher taken on 1 of 40 trajectories, no backtracking) is refused."""
+    rejected = 0
+    for seed in range(10):
+        policy = small_policy(pair_dim=6)
+        batch = random_batch(policy)
+        before = [p.detach().clone() for p in policy.parameters()]
+        with torch.no_grad():
+            old = policy.trajectory_distribution(batch.pairs)
+        generator = torch.Generator().manual_seed(seed)
+        stats = trpo_step(
+            policy,
+            batch,
+            max_kl=0.05,
+            fvp_subsample=1 / 40,
+            line_search_steps=1,
+            generator=generator,
+        )
+        with torch.no_grad():
+            measured = float(gaussian_kl(old, policy.trajectory_distribution(batch.pairs)))
+        if stats.step_accepted:
+            assert measured <= 0.05 * (1 + 1e-9)
+        else:
+            rejected += 1
+            assert all(torch.equal(a, b) for a, b in zip(before, policy.parameters(), strict=True))
+    assert rejected > 0  # the case under test happened

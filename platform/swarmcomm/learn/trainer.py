@@ -235,6 +235,7 @@ class Trainer:
 
     def iterate(self) -> dict[str, float]:
         """One learning iteration; returns its metrics (logged with step = iteration)."""
+        self._check_finite({})  # a diverged policy is reported as such, before it acts
         start = time.perf_counter()
         rollout = self.collect()
         collected = time.perf_counter()
