@@ -197,20 +197,22 @@ def _has_sweeps(store: Path) -> bool:
         return False
 
 
-def test_smoke_sweep_on_a_real_local_ray(store, monkeypatch):
+def test_smoke_sweep_on_a_real_local_ray_from_the_command_line(store, monkeypatch, capsys):
+    """``platform sweep --backend ray`` starts a local Ray, trains every cell, shuts Ray down.
+    Ray is in the dev extra: a broken install fails here rather than skipping."""
     monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # read by Ray on import
-    ray = pytest.importorskip("ray")
-    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
-    from swarmcomm.runs.executors import RayExecutor
+    import ray
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from swarmcomm.cli import main
+
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
     try:
-        executor = RayExecutor(workers=2)
-        assert executor.max_workers == 2
-        counts = run_sweep(load_sweep("tiny"), executor)
+        assert main(["sweep", "tiny", "--backend", "ray", "--workers", "2"]) == 0
     finally:
-        ray.shutdown()
-    assert counts == Counter({"finished": 2})
+        if ray.is_initialized():
+            ray.shutdown()
+            pytest.fail("the sweep left Ray running")
+    assert capsys.readouterr().out.strip().endswith("sweep tiny: 2 finished, 0 failed of 2 cells")
     assert len(finished_per_key(client_for(store))) == 2
 
 

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from helpers import random_swarm, rotate_translate
 from swarmcomm.tasks import edge_reward, link_reward, place_link_points
@@ -84,3 +85,21 @@ def test_link_points_are_far_apart_and_inside(rng):
     points = place_link_points(rng, 500, 1.0)
     assert (np.linalg.norm(points[:, 0] - points[:, 1], axis=-1) > 0.75).all()
     assert points.min() >= 0 and points.max() <= 1
+
+
+@pytest.mark.parametrize(
+    ("distance", "reward"),
+    [
+        (0.07, -5.0),  # too close includes 7 cm
+        (np.nextafter(0.07, 1.0), 0.0),  # the next float above: neither
+        (np.nextafter(0.10, 0.0), 0.0),  # just below 10 cm: not an edge yet
+        (0.10, 1.0),  # edges include 10 cm ...
+        (0.16, 1.0),  # ... and 16 cm
+        (np.nextafter(0.16, 1.0), 0.0),  # just beyond: none
+    ],
+)
+def test_edge_reward_boundaries_exact_in_floating_point(distance, reward):
+    # One pair from the origin along x: its computed distance is exactly ``distance``.
+    positions = np.array([[0.0, 0.0], [distance, 0.0]])
+    assert np.hypot(*(positions[1] - positions[0])) == distance
+    assert edge_reward(positions) == reward
