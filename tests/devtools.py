@@ -55,9 +55,15 @@ class Browser:
         """Seconds from opening ``url`` in a new tab until its DOM holds ``marker`` (nan at the
         deadline). ``then``: optional ``(action, marker)``: once the first marker shows, call
         ``action()`` and wait, in the same page (no reload), for the second marker as well."""
+        return self.wait_for(url, marker, deadline_s, then)[0]
+
+    def wait_for(
+        self, url: str, marker: str, deadline_s: float = 120.0, then=None
+    ) -> tuple[float, str]:
+        """`seconds_until`, and the page's HTML at that moment ("" at the deadline)."""
         return asyncio.run(self._until(url, marker, deadline_s, then))
 
-    async def _until(self, url: str, marker: str, deadline_s: float, then) -> float:
+    async def _until(self, url: str, marker: str, deadline_s: float, then) -> tuple[float, str]:
         import websockets
 
         request = urllib.request.Request(
@@ -75,23 +81,24 @@ class Browser:
                     if reply.get("id") == ident:
                         return reply.get("result", {})
 
-            async def shows(text: str) -> bool:
-                check = f"document.documentElement.outerHTML.includes({json.dumps(text)})"
-                result = await call("Runtime.evaluate", expression=check, returnByValue=True)
-                return result.get("result", {}).get("value") is True
+            async def html() -> str:
+                expression = "document.documentElement.outerHTML"
+                result = await call("Runtime.evaluate", expression=expression, returnByValue=True)
+                return result.get("result", {}).get("value", "")
 
             start = time.perf_counter()
             await call("Page.navigate", url=url)
             waiting = [marker] if then is None else [marker, then[1]]
             while time.perf_counter() - start < deadline_s:
-                if await shows(waiting[0]):
+                page = await html()
+                if waiting[0] in page:
                     waiting.pop(0)
                     if not waiting:
-                        return time.perf_counter() - start
+                        return time.perf_counter() - start, page
                     then[0]()
                     continue
                 await asyncio.sleep(0.1)
-        return float("nan")
+        return float("nan"), ""
 
     def close(self) -> None:
         self.process.terminate()

@@ -1,7 +1,6 @@
 """The dashboard in a real browser: a real Streamlit server and headless Chromium."""
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -14,22 +13,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from devtools import CHROMIUM
+from devtools import FLAGS as DEVTOOLS_FLAGS
 from helpers import free_port
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ROOT = Path(__file__).resolve().parents[2]
-FLAGS = [
-    "--headless=old",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--window-size=1400,900",
-    "--virtual-time-budget=20000",
-]
+FLAGS = [*DEVTOOLS_FLAGS, "--virtual-time-budget=20000"]
 
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)"

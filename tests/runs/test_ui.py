@@ -1,14 +1,13 @@
 import os
-import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import urllib.request
 
 import pytest
 
+from devtools import CHROMIUM, Browser
 from helpers import free_port
 from swarmcomm.runs.tracking import experiment_id, open_store
 
@@ -56,9 +55,6 @@ def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
         assert not leftovers.stdout.strip(), "the UI left processes behind"
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
 def test_the_mlflow_browser_opens_a_sweep_on_its_runs_table(tmp_path):
     env = {
@@ -88,32 +84,13 @@ def test_the_mlflow_browser_opens_a_sweep_on_its_runs_table(tmp_path):
         lines = [server.stdout.readline() for _ in range(3)]
         url = next(line.split(": ", 1)[1].strip() for line in lines if "sweeps:" in line)
         assert url.endswith(f"/#/experiments/{sweeps}?workflowType=machine_learning")
-        deadline = time.time() + 150
-        dom = ""
-        while time.time() < deadline and "sweep-demo" not in dom:
-            with tempfile.TemporaryDirectory() as profile:
-                dom = subprocess.run(
-                    [CHROMIUM, *BROWSER_FLAGS, f"--user-data-dir={profile}", "--dump-dom", url],
-                    capture_output=True,
-                    text=True,
-                    timeout=120,
-                ).stdout
+        browser = Browser()
+        try:
+            _, dom = browser.wait_for(url, "sweep-demo", deadline_s=150)
+        finally:
+            browser.close()
         assert "sweep-demo" in dom, dom[-2000:]  # the runs table, with the sweep's parent run
         assert "Send your first trace" not in dom
     finally:
         os.kill(server.pid, signal.SIGTERM)
         server.wait(timeout=30)
-
-
-BROWSER_FLAGS = [
-    "--headless=old",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--window-size=1400,900",
-    "--virtual-time-budget=15000",
-]
