@@ -135,32 +135,18 @@ def test_a_live_page_shows_new_iterations_without_a_reload(live_store):
     from devtools import Browser
 
     root, log = live_store
-    port = free_port()
-    env = {**os.environ, "SWARMCOMM_RESULTS": str(root / "results")}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    browser = None
-    try:
-        wait_healthy(port, server)
+    for base in serve_dashboard(root):
         browser = Browser()
-        url = f"http://127.0.0.1:{port}/?page=Learning+curves&sweep=smoke"
-        seconds = browser.seconds_until(
-            url,
-            "latest iteration recorded: 3",
-            deadline_s=150,
-            then=(lambda: log([4, 5]), "latest iteration recorded: 5"),
-        )
-        assert seconds == seconds, "the page never showed the new iterations by itself"
-    finally:
-        if browser:
+        try:
+            seconds = browser.seconds_until(
+                f"{base}/?page=Learning+curves&sweep=smoke",
+                "latest iteration recorded: 3",
+                deadline_s=150,
+                then=(lambda: log([4, 5]), "latest iteration recorded: 5"),
+            )
+        finally:
             browser.close()
-        os.kill(server.pid, signal.SIGTERM)
-        server.wait(timeout=30)
+        assert seconds == seconds, "the page never showed the new iterations by itself"
 
 
 def test_a_sweep_run_with_other_seeds_shows_its_seeds_in_the_legend(three_seed_store):
