@@ -37,3 +37,34 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def brute_histogram(positions, angles, radius, n_d, n_b):
+    n_envs, n_agents, _ = positions.shape
+    out = np.zeros((n_envs, n_agents, n_d, n_b))
+    for e in range(n_envs):
+        for i in range(n_agents):
+            for j in range(n_agents):
+                delta = positions[e, j] - positions[e, i]
+                d = np.hypot(*delta)
+                if i == j or d > radius:
+                    continue
+                bearing = np.arctan2(delta[1], delta[0]) - angles[e, i]
+                bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+                db = min(int(d / radius * n_d), n_d - 1)
+                bb = min(int((bearing + np.pi) / (2 * np.pi) * n_b), n_b - 1)
+                out[e, i, db, bb] += 1
+    return out
+
+
+def floyd_reference(positions, points, radius):
+    """Floyd-Warshall over robots + points; points connect only through robots."""
+    n = len(positions)
+    nodes = np.concatenate([positions, points])
+    dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
+    graph = np.where(dist <= radius, dist, np.inf)
+    graph[n:, n:] = np.inf
+    np.fill_diagonal(graph, 0.0)
+    for k in range(n):  # relaying only through robots
+        graph = np.minimum(graph, graph[:, k : k + 1] + graph[k : k + 1, :])
+    return graph[:n, n:]

@@ -1,26 +1,8 @@
 import numpy as np
 import pytest
 
-from helpers import random_swarm, rotate_translate
+from helpers import brute_histogram, random_swarm, rotate_translate
 from swarmcomm.protocols import neighbor_histogram_2d
-
-
-def brute_histogram(positions, angles, radius, n_d, n_b):
-    n_envs, n_agents, _ = positions.shape
-    out = np.zeros((n_envs, n_agents, n_d, n_b))
-    for e in range(n_envs):
-        for i in range(n_agents):
-            for j in range(n_agents):
-                delta = positions[e, j] - positions[e, i]
-                d = np.hypot(*delta)
-                if i == j or d > radius:
-                    continue
-                bearing = np.arctan2(delta[1], delta[0]) - angles[e, i]
-                bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-                db = min(int(d / radius * n_d), n_d - 1)
-                bb = min(int((bearing + np.pi) / (2 * np.pi) * n_b), n_b - 1)
-                out[e, i, db, bb] += 1
-    return out
 
 
 @pytest.mark.parametrize(("n_d", "n_b"), [(4, 8), (3, 5)])

@@ -1,21 +1,8 @@
 import numpy as np
 
-from helpers import random_swarm, rotate_translate
+from helpers import floyd_reference, random_swarm, rotate_translate
 from swarmcomm.protocols import shortest_path_lengths, shortest_path_partition
 from swarmcomm.sim import find_pairs
-
-
-def floyd_reference(positions, points, radius):
-    """Floyd-Warshall over robots + points; points connect only through robots."""
-    n = len(positions)
-    nodes = np.concatenate([positions, points])
-    dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
-    graph = np.where(dist <= radius, dist, np.inf)
-    graph[n:, n:] = np.inf
-    np.fill_diagonal(graph, 0.0)
-    for k in range(n):  # relaying only through robots
-        graph = np.minimum(graph, graph[:, k : k + 1] + graph[k : k + 1, :])
-    return graph[:n, n:]
 
 
 def test_shortest_paths_match_floyd_warshall(rng):
