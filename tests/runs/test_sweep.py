@@ -188,6 +188,10 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     assert finished_per_key(client) == Counter({key: 1 for key in keys})
     for run in stranded:  # resumed in the same run, from its checkpoint
         assert client.get_run(run.info.run_id).info.status == "FINISHED"
+        assert int(client.get_run(run.info.run_id).data.tags["resumed_from_iteration"]) >= 1
+    for run in cell_runs(client):  # every iteration logged once: no repeats, no gaps
+        steps = [m.step for m in client.get_metric_history(run.info.run_id, "return_mean")]
+        assert sorted(steps) == list(range(1, 9)), steps
 
 
 def _has_sweeps(store: Path) -> bool:

@@ -93,6 +93,18 @@ def test_resume_continues_the_same_run(store, capsys):
     assert len(client.search_runs([client.get_run(run_id).info.experiment_id])) == 1
 
 
+def test_iterations_logged_after_the_last_checkpoint_are_not_logged_twice(store, capsys):
+    """A worker killed after logging iteration 3 but before its checkpoint: the resumed run
+    trains iteration 3 again from checkpoint 2, and the store keeps one point per iteration."""
+    run_id = train_smoke(capsys)  # checkpoint at iteration 2
+    client = client_for(store)
+    client.log_metric(run_id, "return_mean", -123.0, step=3)  # what the killed worker logged
+    assert main(["train", "--resume", run_id, "--iterations", "4"]) == 0
+    history = client.get_metric_history(run_id, "return_mean")
+    assert sorted(m.step for m in history) == [1, 2, 3, 4]
+    assert next(m.value for m in history if m.step == 3) == -123.0
+
+
 def test_evaluate_runs_other_swarm_sizes_and_logs_them(store, capsys):
     run_id = train_smoke(capsys)
     assert main(["evaluate", run_id, "--agents", "5,20", "--episodes", "2"]) == 0

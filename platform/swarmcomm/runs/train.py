@@ -59,13 +59,17 @@ def resume(
     recorder = RunRecorder(client, run_id)
     client.update_run(run_id, status="RUNNING")
     recorder.set_tags({"resumed_from_iteration": str(state["iteration"])})
+    # Iterations after the checkpoint may have been logged before the run stopped; they are
+    # trained again from the checkpoint's random state, to the same values, but logged once.
+    history = client.get_metric_history(run_id, "return_mean")
+    logged_through = max((m.step for m in history), default=0)
 
     def restored() -> Trainer:
         trainer = Trainer(config)
         trainer.load_state_dict(state)
         return trainer
 
-    _drive(restored, recorder, list(state.get("curve", [])), progress)
+    _drive(restored, recorder, list(state.get("curve", [])), progress, logged_through)
     return run_id
 
 
@@ -74,14 +78,19 @@ def _drive(
     recorder: RunRecorder,
     curve: list[dict],
     progress: Progress | None,
+    logged_through: int = 0,
 ) -> None:
-    """Iterate to the configured budget; on any error the run ends FAILED with the reason."""
+    """Iterate to the configured budget; on any error the run ends FAILED with the reason.
+
+    ``logged_through``: iterations up to this one are in the store already (not logged again).
+    """
     try:
         trainer = make_trainer()
         config = trainer.config
         while trainer.iteration < config.iterations:
             metrics = trainer.iterate()
-            recorder.log_metrics(metrics, step=trainer.iteration)
+            if trainer.iteration > logged_through:
+                recorder.log_metrics(metrics, step=trainer.iteration)
             recorder.set_tags({"iteration": str(trainer.iteration)})
             curve.append({"iteration": trainer.iteration, **metrics})
             if progress:
