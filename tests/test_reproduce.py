@@ -112,15 +112,24 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     pixels = np.asarray(Image.open(figures / "paper.png").convert("RGB"))
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50
 
-    # A rewrite keeps the prose, trains nothing and evaluates nothing again.
-    report.write_text(text.replace("# Reproducing the paper", f"# Reproducing the paper\n{PROSE}"))
     client = MlflowClient(f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}")
+    check_against_the_store(client, text)
+
+    # A rewrite keeps the prose, trains nothing, evaluates nothing again, replaces stale numbers.
+    stale = text.replace("# Reproducing the paper", f"# Reproducing the paper\n{PROSE}")
+    first_row = "| " + " | ".join(table_rows(text, "final-link-obs")[0]) + " |"
+    stale = stale.replace(
+        first_row, "| sensor | 2 | 999.9 ± 0.0 | 999.9 [1.0, 2.0] | 1% | 0.01 | |"
+    )
+    report.write_text(stale)
     experiment = client.get_experiment_by_name("sweeps").experiment_id
     before = client.search_runs([experiment], "tags.kind = 'cell'")
     assert main([*args, "--no-train"]) == 0
     after = client.search_runs([experiment], "tags.kind = 'cell'")
     assert {r.info.run_id for r in after} == {r.info.run_id for r in before}
     assert PROSE in report.read_text()
+    assert "999.9" not in report.read_text()
+    assert table_rows(report.read_text(), "final-link-obs") == table_rows(text, "final-link-obs")
     evaluated = [r for r in after if "eval_return_mean_n3" in r.data.metrics]
     assert len(evaluated) == 3 * 2  # edge 2d, link 2d, link 2dsp; two seeds each
     for run in evaluated:
@@ -143,3 +152,36 @@ def test_an_empty_store_leaves_the_committed_report_and_figures_alone(tmp_path, 
     # --force says: rewrite from what the store holds.
     assert main([*args, "--force"]) == 0
     assert "finished runs: 0 of 88" in report.read_text()
+
+
+def final_returns(client: MlflowClient, variant: str) -> np.ndarray:
+    """Each link-obs run's mean return over its last 10 iterations, read straight from MLflow."""
+    experiment = client.get_experiment_by_name("sweeps").experiment_id
+    query = f"tags.sweep = 'link-obs' and tags.variant = '{variant}' and tags.kind = 'cell'"
+    values = []
+    for run in client.search_runs([experiment], query):
+        history = sorted(
+            client.get_metric_history(run.info.run_id, "return_mean"), key=lambda m: m.step
+        )
+        values.append(np.mean([m.value for m in history[-10:]]))
+    return np.array(values)
+
+
+def check_against_the_store(client: MlflowClient, text: str) -> None:
+    """The report's link-obs numbers against an independent computation on the same runs."""
+    from scipy.stats import trim_mean
+
+    finals = {v: final_returns(client, v) for v in ("sensor", "1d", "2d", "2dsp")}
+    for row in table_rows(text, "final-link-obs"):
+        values = finals[row[0]]
+        assert row[2] == f"{values.mean():.1f} ± {values.std():.1f}", row
+        assert row[3].split(" [")[0] == f"{trim_mean(values, 0.25):.1f}", row
+    claims = {c[1]: c for c in table_rows(text, "claims")}
+    verdict, statistic = claims["1d beats 2d"][2].strip("*"), claims["1d beats 2d"][3]
+    one, two = finals["1d"], finals["2d"]
+    wins = (one[:, None] > two[None]).mean() + 0.5 * (one[:, None] == two[None]).mean()
+    assert statistic.startswith(f"diff {one.mean() - two.mean():.1f} [")
+    assert statistic.endswith(f"P(better) {wins:.2f}")
+    low, high = (float(x) for x in statistic.split("[")[1].split("]")[0].split(", "))
+    expected = "supported" if low > 0 else "not supported" if high < 0 else "inconclusive"
+    assert verdict == expected
