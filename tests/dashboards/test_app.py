@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from swarmcomm.analysis.figures import PANEL_TITLES
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.registry import load_sweep
 
@@ -59,10 +60,25 @@ def test_the_paper_panels_and_claims_appear_on_a_paper_shaped_sweep(
         'budget = "smoke"\nseeds = 2\n[grid]\ntask = ["edge"]\nprotocol = ["2d", "sensor"]\n'
         "history = [2]\n"
     )
+    # The paper sweep's three panels (their cells are the smoke sweep's runs).
+    (experiments / "edge-history.toml").write_text(
+        'budget = "smoke"\nseeds = 2\n[grid]\ntask = ["edge"]\nprotocol = ["2d"]\nhistory = [2]\n'
+    )
+    (experiments / "link-obs.toml").write_text(
+        'budget = "smoke"\nseeds = 2\n[grid]\ntask = ["edge"]\nprotocol = ["sensor"]\n'
+        "history = [2]\n"
+    )
+    (experiments / "paper.toml").write_text('include = ["edge-history", "edge-obs", "link-obs"]\n')
     monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
     at = open_page("Comparison", "edge-obs")
     text = " ".join(m.value for m in at.markdown)
     assert "every protocol forms some edges" in text
+
+    at = open_page("Learning curves", "paper")
+    charts = at.get("plotly_chart")
+    assert len(charts) == 3
+    for chart, part in zip(charts, ("edge-history", "edge-obs", "link-obs"), strict=True):
+        assert PANEL_TITLES[part] in chart.proto.spec
 
 
 def test_an_empty_store_shows_friendly_messages(tmp_path, monkeypatch):
@@ -71,6 +87,11 @@ def test_an_empty_store_shows_friendly_messages(tmp_path, monkeypatch):
         at = open_page(page, None if page == "Sweeps" else "smoke")
         if page != "Sweeps":
             assert any("No runs recorded" in i.value for i in at.info), page
+        else:  # every experiment file, none run
+            table = at.dataframe[0].value
+            assert table.sweep.str.endswith("(not run yet)").all()
+            assert {name.split(" · ")[0] for name in table.sweep} >= {"paper", "smoke"}
+            assert (table.finished == 0).all()
 
 
 def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
@@ -84,6 +105,10 @@ def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
     tables = [t.value for t in at.dataframe]
     assert any("agents" in t.columns and list(t["agents"]) == [3, 6] for t in tables)
     assert "Diagnostics" in [h.value for h in at.subheader]
+    metric_captions = [c.value for c in at.caption]
+    for metric in ("return_mean", "kl", "value_loss", "agent_steps_per_s"):
+        assert metric in metric_captions, metric
+    assert len(at.get("vega_lite_chart")) == 10  # 6 training metrics + 4 diagnostics, drawn
     captions = " ".join(c.value for c in at.caption)
     for metric in ("explained_variance", "rewarded_fraction", "entropy", "policy_std"):
         assert f"**{metric}**" in captions, metric
