@@ -247,22 +247,23 @@ def export_figures(
 ) -> list[Path]:
     """Each panel, and all three side by side, as PNG and SVG; the curves and finals as CSV.
 
-    ``extra``: supplementary sweeps' runs, one figure per sweep.
+    ``extra``: supplementary sweeps' runs, one figure per sweep. A sweep without finished runs
+    writes nothing (a committed figure is never replaced by an empty one).
     """
-    curves = learning_curves(runs, histories)
-    if curves.empty:
-        return []
     written = []
+    curves = learning_curves(runs, histories)
     panels = [curves, *(learning_curves(e, histories) for e in extra)]
     for part_curves in panels:
         for part in dict.fromkeys(part_curves["part"]):
             for suffix in ("png", "svg"):
                 panel = part_curves[part_curves.part == part]
                 written.append(save_panels(panel, out / f"{part}.{suffix}"))
-    written.append(save_panels(curves, out / f"{SWEEP}.png"))
-    curves.to_csv(out / f"{SWEEP}-curves.csv", index=False)
-    final_values(runs, histories).to_csv(out / f"{SWEEP}-final.csv", index=False)
-    return [*written, out / f"{SWEEP}-curves.csv", out / f"{SWEEP}-final.csv"]
+    if not curves.empty:
+        written.append(save_panels(curves, out / f"{SWEEP}.png"))
+        curves.to_csv(out / f"{SWEEP}-curves.csv", index=False)
+        final_values(runs, histories).to_csv(out / f"{SWEEP}-final.csv", index=False)
+        written += [out / f"{SWEEP}-curves.csv", out / f"{SWEEP}-final.csv"]
+    return written
 
 
 def final_frames(

@@ -48,6 +48,7 @@ PANEL_TITLES = {
     "edge-obs": "edge task: observation models (history 2)",
     "link-obs": "link task: observation models (history 2)",
     "link-long": "link task at the paper budget (history 2)",
+    "link-ablations": "link/2dsp ablations, 1.2 M env steps each",
 }
 
 
