@@ -2,12 +2,14 @@
 what a page shows (no fixed sleeps: the DOM is polled under one deadline)."""
 
 import asyncio
+import base64
 import json
 import shutil
 import subprocess
 import tempfile
 import time
 import urllib.request
+from pathlib import Path
 
 from helpers import free_port
 
@@ -58,12 +60,17 @@ class Browser:
         return self.wait_for(url, marker, deadline_s, then)[0]
 
     def wait_for(
-        self, url: str, marker: str, deadline_s: float = 120.0, then=None
+        self, url: str, marker: str, deadline_s: float = 120.0, then=None, screenshot=None
     ) -> tuple[float, str]:
-        """`seconds_until`, and the page's HTML at that moment ("" at the deadline)."""
-        return asyncio.run(self._until(url, marker, deadline_s, then))
+        """`seconds_until`, and the page's HTML at that moment ("" at the deadline).
 
-    async def _until(self, url: str, marker: str, deadline_s: float, then) -> tuple[float, str]:
+        ``screenshot``: a PNG path, written once the marker shows (after a 1 s settle).
+        """
+        return asyncio.run(self._until(url, marker, deadline_s, then, screenshot))
+
+    async def _until(
+        self, url: str, marker: str, deadline_s: float, then, screenshot=None
+    ) -> tuple[float, str]:
         import websockets
 
         request = urllib.request.Request(
@@ -86,6 +93,8 @@ class Browser:
                 result = await call("Runtime.evaluate", expression=expression, returnByValue=True)
                 return result.get("result", {}).get("value", "")
 
+            viewport = {"width": 1400, "height": 900, "deviceScaleFactor": 1, "mobile": False}
+            await call("Emulation.setDeviceMetricsOverride", **viewport)
             start = time.perf_counter()
             await call("Page.navigate", url=url)
             waiting = [marker] if then is None else [marker, then[1]]
@@ -94,7 +103,12 @@ class Browser:
                 if waiting[0] in page:
                     waiting.pop(0)
                     if not waiting:
-                        return time.perf_counter() - start, page
+                        seconds = time.perf_counter() - start
+                        if screenshot is not None:
+                            await asyncio.sleep(1.0)  # let the chart finish drawing
+                            shot = await call("Page.captureScreenshot", format="png")
+                            Path(screenshot).write_bytes(base64.b64decode(shot["data"]))
+                        return seconds, page
                     then[0]()
                     continue
                 await asyncio.sleep(0.1)

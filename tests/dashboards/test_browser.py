@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import urllib.request
 from pathlib import Path
@@ -14,11 +13,9 @@ import pytest
 from PIL import Image
 
 from devtools import CHROMIUM
-from devtools import FLAGS as DEVTOOLS_FLAGS
 from helpers import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
-FLAGS = [*DEVTOOLS_FLAGS, "--virtual-time-budget=20000"]
 
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)"
@@ -65,37 +62,21 @@ def wait_healthy(port: int, server: subprocess.Popen, deadline_s: float = 120) -
     raise AssertionError("the dashboard never answered its health check")
 
 
-def chromium(*args: str) -> subprocess.CompletedProcess:
-    with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run(
-            [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", *args],
-            capture_output=True,
-            text=True,
-            timeout=180,
-        )
-
-
 def test_learning_curves_render_in_a_real_browser(dashboard):
+    from devtools import Browser
+
     url = f"{dashboard}/?page=Learning+curves&sweep=smoke"
-    # The first visit runs the app's imports in the server, which can outlast the browser's
-    # virtual time budget; the page is then served at once.
-    for _ in range(8):
-        dom = chromium("--dump-dom", url).stdout
-        if "js-plotly-plot" in dom:
-            break
-        time.sleep(5)
-    text = " ".join(dom.split("<")[i].split(">")[-1] for i in range(len(dom.split("<"))))
-    assert "js-plotly-plot" in dom, f"no plotly chart in the page: {text[-1500:]}"
-    assert "scatterlayer" in dom and "(n=2)" in dom  # traces drawn, seeds in the legend
     shots = ROOT / "results" / "screenshots"
     shots.mkdir(parents=True, exist_ok=True)
     path = shots / "learning-curves.png"
-    for _ in range(8):  # each visit is a new session: under load its first render may be late
-        chromium(f"--screenshot={path}", url)
-        pixels = np.asarray(Image.open(path).convert("RGB"))
-        if not_blank(pixels):
-            break
-        time.sleep(5)
+    browser = Browser()
+    try:  # one deadline for the first visit: the server's first script run, then the chart
+        seconds, dom = browser.wait_for(url, "scatterlayer", deadline_s=150, screenshot=path)
+    finally:
+        browser.close()
+    assert seconds == seconds, "no plotly traces drawn in the page before the deadline"
+    assert "js-plotly-plot" in dom and "(n=2)" in dom  # traces drawn, seeds in the legend
+    pixels = np.asarray(Image.open(path).convert("RGB"))
     assert pixels.shape[:2] == (900, 1400)
     assert not_blank(pixels), "the screenshot is blank"
 
