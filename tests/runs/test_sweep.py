@@ -305,3 +305,26 @@ def test_status_shows_the_recorded_invocation_and_a_resumed_runs_iteration(store
     out, _ = capsys.readouterr()
     first = next(row for row in out.splitlines() if row.endswith(run_id))
     assert first.split()[3:5] == ["finished", "4"]  # the resumed run's iteration, not 2
+
+
+def test_a_cell_stopped_before_its_first_checkpoint_restarts_with_a_clear_record(store):
+    (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST.replace("seeds = 2", "seeds = 1"))
+    sweep = load_sweep("tiny")
+    cell = sweep.cells[0]
+    client = client_for(store)
+    create_store(store)
+    from swarmcomm.runs.tracking import experiment_id
+
+    tags = {"kind": "cell", "run_key": cell.key, "attempts": "1"}
+    stopped = client.create_run(experiment_id(client, "sweeps"), tags=tags).info.run_id
+    client.log_metric(stopped, "return_mean", 1.0, step=1)  # an iteration, but no checkpoint
+    client.set_terminated(stopped, "KILLED")
+    executor = LocalExecutor(1)
+    try:
+        assert run_sweep(sweep, executor)["finished"] == 1
+    finally:
+        executor.shutdown()
+    old = client.get_run(stopped)
+    assert old.info.status == "FAILED"
+    assert "before its first checkpoint" in old.data.tags["failure_reason"]
+    assert finished_per_key(client) == Counter({cell.key: 1})  # trained once, in a new run

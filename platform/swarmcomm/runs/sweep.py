@@ -159,7 +159,11 @@ def run_cell(job: CellJob) -> str:
         except ValueError as error:
             if "no checkpoint" not in str(error):
                 raise
-            client.set_terminated(job.resume_run_id, "FAILED")  # nothing to resume: start over
+            # Nothing to resume: say so on the old run, which stays as a FAILED record, and
+            # train the cell from scratch in a new run.
+            reason = "stopped before its first checkpoint; the cell was trained again in a new run"
+            client.set_tag(job.resume_run_id, "failure_reason", reason)
+            client.set_terminated(job.resume_run_id, "FAILED")
     tags = {
         "kind": "cell",
         "run_key": job.key,
