@@ -560,16 +560,18 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_list(args: argparse.Namespace) -> int:
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
 
+    sweeps = list_sweeps()
+    width = max(len(name) for name in [*TASKS, *PROTOCOLS, *sweeps])
     print("tasks:")
     for name, task in TASKS.items():
-        print(f"  {name:8s} {task.description}")
+        print(f"  {name:{width}s}  {task.description}")
     print("protocols:")
     for name, protocol in PROTOCOLS.items():
-        print(f"  {name:8s} {protocol.description}")
+        print(f"  {name:{width}s}  {protocol.description}")
     print("sweeps:")
-    for name in list_sweeps():
+    for name in sweeps:
         sweep = load_sweep(name)
-        print(f"  {name:13s} {len(unique_cells(sweep)):3d} cells  {sweep.description}")
+        print(f"  {name:{width}s}  {len(unique_cells(sweep)):3d} cells  {sweep.description}")
     return 0
 
 
