@@ -31,3 +31,13 @@ def test_gae_with_lambda_one_is_the_discounted_return_minus_value():
         running = rewards[t] + 0.99 * running
         expected[t] = running
     torch.testing.assert_close(returns, expected)
+
+
+def test_every_public_name_of_learn_is_what_it_names_after_all_imports():
+    import types
+
+    import swarmcomm.learn as learn
+    import swarmcomm.learn.trainer  # noqa: F401 - imports every submodule that binds a name
+
+    for name in learn.__all__:
+        assert not isinstance(getattr(learn, name), types.ModuleType), name

@@ -1,7 +1,9 @@
 """Learning: the weight-sharing history policy, TRPO with parameter sharing, GAE, the trainer.
 
 The configuration is imported at once; everything that needs torch on first use, so that
-reading the store (the dashboard, ``platform status``) does not pay for importing torch.
+reading the store (the dashboard, ``platform status``) does not pay for importing torch. (No
+lazy name may equal its module's name: importing ``swarmcomm.learn.X`` binds ``X`` on this
+package to the module.)
 """
 
 import importlib
@@ -11,7 +13,7 @@ from swarmcomm.learn.config import BUDGETS, TrainConfig, budget
 _LAZY = {
     "evaluate_policy": "swarmcomm.learn.evaluate",
     "evaluate_random": "swarmcomm.learn.evaluate",
-    "gae": "swarmcomm.learn.gae",
+    "gae": "swarmcomm.learn.advantages",
     "HistoryNet": "swarmcomm.learn.policy",
     "HistoryPolicy": "swarmcomm.learn.policy",
     "ValueNet": "swarmcomm.learn.policy",
