@@ -357,8 +357,11 @@ def ablation_block(
     configs = {cell.variant: cell.config.to_dict() for cell in sweep.cells if cell.seed == 0}
     baseline = configs[sweep.baseline]
     changes = {variant: config_changes(c, baseline) for variant, c in configs.items()}
-    for metric in ("explained_variance", "policy_std"):
-        finals[metric] = final_values(runs, histories, metric)
+    diagnostics = ("explained_variance", "policy_std")
+    ids = list(runs["run_id"].dropna())
+    extra = pd.concat([histories, metric_histories(client, ids, diagnostics)], ignore_index=True)
+    for metric in diagnostics:
+        finals[metric] = final_values(runs, extra, metric)
     rows = []
     finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
     at_least = replace(options, episodes=max(options.episodes, ABLATION_EPISODES))

@@ -186,12 +186,19 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     client = client_for(store)
     keys = {c.key for c in unique_cells(load_sweep("slow"))}
     assert finished_per_key(client) == Counter({key: 1 for key in keys})
-    for run in stranded:  # resumed in the same run, from its checkpoint
-        assert client.get_run(run.info.run_id).info.status == "FINISHED"
-        assert int(client.get_run(run.info.run_id).data.tags["resumed_from_iteration"]) >= 1
+    resumed = 0
+    for run in stranded:  # resumed in the same run from its checkpoint, or, killed before its
+        after = client.get_run(run.info.run_id)  # first one, recorded as such and retrained
+        if after.info.status == "FINISHED":
+            assert int(after.data.tags["resumed_from_iteration"]) >= 1
+            resumed += 1
+        else:
+            assert "before its first checkpoint" in after.data.tags["failure_reason"]
+    assert resumed >= 1  # the run killed at iteration >= 2 had a checkpoint
     for run in cell_runs(client):  # every iteration logged once: no repeats, no gaps
-        steps = [m.step for m in client.get_metric_history(run.info.run_id, "return_mean")]
-        assert sorted(steps) == list(range(1, 9)), steps
+        if run.info.status == "FINISHED":
+            steps = [m.step for m in client.get_metric_history(run.info.run_id, "return_mean")]
+            assert sorted(steps) == list(range(1, 9)), steps
 
 
 def _has_sweeps(store: Path) -> bool:
