@@ -39,20 +39,27 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def brute_neighbours(positions, angles, e, i, radius, n_d, n_b):
+    """Robot ``i``'s neighbours within ``radius`` in arena ``e``: ``(j, distance bin, bearing
+    bin)`` each, by the definition (robot frame, counter-clockwise, wrapped to [-pi, pi))."""
+    for j in range(positions.shape[1]):
+        delta = positions[e, j] - positions[e, i]
+        d = np.hypot(*delta)
+        if i == j or d > radius:
+            continue
+        bearing = np.arctan2(delta[1], delta[0]) - angles[e, i]
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+        db = min(int(d / radius * n_d), n_d - 1)
+        bb = min(int((bearing + np.pi) / (2 * np.pi) * n_b), n_b - 1)
+        yield j, db, bb
+
+
 def brute_histogram(positions, angles, radius, n_d, n_b):
     n_envs, n_agents, _ = positions.shape
     out = np.zeros((n_envs, n_agents, n_d, n_b))
     for e in range(n_envs):
         for i in range(n_agents):
-            for j in range(n_agents):
-                delta = positions[e, j] - positions[e, i]
-                d = np.hypot(*delta)
-                if i == j or d > radius:
-                    continue
-                bearing = np.arctan2(delta[1], delta[0]) - angles[e, i]
-                bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-                db = min(int(d / radius * n_d), n_d - 1)
-                bb = min(int((bearing + np.pi) / (2 * np.pi) * n_b), n_b - 1)
+            for _, db, bb in brute_neighbours(positions, angles, e, i, radius, n_d, n_b):
                 out[e, i, db, bb] += 1
     return out
 

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from helpers import brute_histogram, floyd_reference, random_swarm, rotate_translate
+from helpers import (
+    brute_histogram,
+    brute_neighbours,
+    floyd_reference,
+    random_swarm,
+    rotate_translate,
+)
 from swarmcomm.protocols import PROTOCOLS, HistogramConfig, get_protocol
 from swarmcomm.sim.scene import Scene
 
@@ -35,17 +41,8 @@ def brute_2dsp(positions, angles, points) -> np.ndarray:
         for i in range(n_agents):
             for p in range(2):
                 best = np.full(32, np.inf)
-                for j in range(n_agents):
-                    delta = positions[e, j] - positions[e, i]
-                    d = np.hypot(*delta)
-                    if j == i or d > RADIUS:
-                        continue
-                    bearing = np.arctan2(delta[1], delta[0]) - angles[e, i]
-                    bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-                    cell = min(int(d / RADIUS * 4), 3) * 8 + min(
-                        int((bearing + np.pi) / (2 * np.pi) * 8), 7
-                    )
-                    best[cell] = min(best[cell], lengths[j, p])
+                for j, db, bb in brute_neighbours(positions, angles, e, i, RADIUS, 4, 8):
+                    best[db * 8 + bb] = min(best[db * 8 + bb], lengths[j, p])
                 out[e, i, p, :32] = encode(best)
                 to_point = points[e, p] - positions[e, i]
                 d = np.hypot(*to_point)
