@@ -16,11 +16,11 @@ import streamlit as st
 
 from swarmcomm.analysis import (
     HistoryCache,
-    check_claims,
     final_performance,
     final_values,
     learning_curves,
     metric_histories,
+    paper_claims,
     sweep_runs,
 )
 from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
@@ -40,6 +40,7 @@ from swarmcomm.runs.tracking import (
     load_checkpoint,
     open_store,
 )
+from swarmcomm.tasks import Metric, get_task
 
 PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
 RUN_METRICS = [
@@ -103,6 +104,20 @@ LIVE_EVERY_S = 5.0  # refresh period of a page while its sweep has running cells
 @st.cache_resource
 def history_cache(uri: str) -> HistoryCache:
     return HistoryCache(client(uri))
+
+
+def sweep_metrics(sweep: Sweep) -> list[Metric]:
+    """The per-step metrics the sweep's tasks declare, each once, in the tasks' order."""
+    tasks = dict.fromkeys(cell.config.task for cell in sweep.cells)
+    found = {m.name: m for task in tasks for m in get_task(task).metrics}
+    return list(found.values())
+
+
+def metric_label(metric: Metric | None) -> str:
+    if metric is None:
+        return "return_mean: mean episode return"
+    arrow = "↑" if metric.higher_is_better else "↓"
+    return f"{metric.name}: {metric.description} ({arrow})"
 
 
 def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -206,7 +221,12 @@ def page_curves(uri: str) -> None:
     sweep, runs, _ = chosen
     c1, c2, c3 = st.columns(3)
     x = c1.radio("x axis", ["iteration", "env_steps"], horizontal=True)
-    metric = c2.selectbox("metric", ["return_mean", "edges", "too_close", "linked", "link_quality"])
+    declared = {m.name: m for m in sweep_metrics(sweep)}
+    metric = c2.selectbox(
+        "metric",
+        ["return_mean", *declared],
+        format_func=lambda name: metric_label(declared.get(name)),
+    )
     smoothing = c3.slider("smoothing (iterations)", 1, 25, 1)
     every = live_every(runs, "live_curves")
 
@@ -238,17 +258,19 @@ def page_comparison(uri: str) -> None:
     chosen = chosen_sweep(uri, "comparison_sweep")
     if chosen is None:
         return
-    _, runs, histories = chosen
+    sweep, runs, histories = chosen
     last = st.slider("final performance: mean of the last iterations", 1, 50, 10)
     finals = final_values(runs, histories, last=last)
     st.subheader("Final performance (average return)")
     st.dataframe(final_performance(finals).round(2), hide_index=True, width="stretch")
+    metrics = sweep_metrics(sweep)
+    if metrics:
+        st.subheader("Final task metrics (mean over seeds)")
+        table = final_metric_table(runs, histories, metrics, last)
+        st.dataframe(table, hide_index=True, width="stretch")
+        st.caption(" · ".join(metric_label(m) for m in metrics))
     st.subheader("The paper's claims")
-    claims = check_claims(
-        finals,
-        final_values(runs, histories, "edges", last),
-        final_values(runs, histories, "linked", last),
-    )
+    claims = paper_claims(lambda metric: final_values(runs, histories, metric, last))
     if not claims:
         st.info("This sweep has none of the paper's panels (edge-history, edge-obs, link-obs).")
         return
@@ -259,6 +281,27 @@ def page_comparison(uri: str) -> None:
             f"<small>{claim.evidence}</small>",
             unsafe_allow_html=True,
         )
+
+
+def final_metric_table(
+    runs: pd.DataFrame, histories: pd.DataFrame, metrics: list[Metric], last: int
+) -> pd.DataFrame:
+    """Per part and variant, the mean over seeds of each metric's final value."""
+    keys = ["part", "variant"]
+    frames = [
+        final_values(runs, histories, m.name, last).groupby(keys, sort=False)["value"].mean()
+        for m in metrics
+    ]
+    table = pd.concat(frames, axis=1, keys=[m.name for m in metrics])
+    return table.reset_index().round(3)
+
+
+def run_task_metrics(task: str | None) -> tuple[Metric, ...]:
+    """The metrics a run's task declares (none when the task is not installed here)."""
+    try:
+        return get_task(task).metrics if task else ()
+    except ValueError:
+        return ()
 
 
 def _finished_runs(uri: str, key: str) -> pd.DataFrame | None:
@@ -288,13 +331,14 @@ def page_run(uri: str) -> None:
         height=420,
     )
     diagnostics = [metric for metric, _ in DIAGNOSTICS]
-    history = metric_histories(client(uri), [run_id], (*RUN_METRICS, *diagnostics))
+    task_metrics = [m.name for m in run_task_metrics(run.data.params.get("task"))]
+    history = metric_histories(client(uri), [run_id], (*RUN_METRICS, *task_metrics, *diagnostics))
     right.subheader("Metrics")
     if history.empty:
         right.info("No metrics yet.")
     else:
         wide = history.pivot_table(index="step", columns="metric", values="value")
-        for metric in [m for m in RUN_METRICS if m in wide]:
+        for metric in [m for m in (*RUN_METRICS, *task_metrics) if m in wide]:
             right.caption(metric)
             right.line_chart(wide[metric], height=160)
         st.subheader("Diagnostics")

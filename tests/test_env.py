@@ -2,10 +2,12 @@ import numpy as np
 import pytest
 
 from swarmcomm import make_env
-from swarmcomm.protocols import PROTOCOLS, neighbor_histogram_2d
-from swarmcomm.tasks import edge_reward, link_reward
+from swarmcomm.protocols import HistogramConfig, available_protocols, neighbor_histogram_2d
+from swarmcomm.sim import COLIAS
+from swarmcomm.tasks import available_tasks, edge_reward, link_reward
 
-OBS_SIZES = {
+# The built-in protocols' observation sizes (9 IR readings + features) at the default 4 x 8 bins.
+PAPER_OBS_SIZES = {
     "sensor": 9,
     "d": 9 + 4,
     "b": 9 + 8,
@@ -17,17 +19,29 @@ OBS_SIZES = {
 }
 
 
-@pytest.mark.parametrize("protocol", list(PROTOCOLS))
+def task_for(protocol: str) -> str:
+    """A registered task that has as many points of interest as the protocol reads."""
+    points = available_protocols()[protocol].points
+    return next(name for name, task in available_tasks().items() if task.n_points == points)
+
+
+@pytest.mark.parametrize("protocol", list(available_protocols()))
 def test_observation_shapes_for_every_protocol(protocol):
-    task = "link" if PROTOCOLS[protocol].needs_points else "edge"
-    env = make_env(task, protocol, history=3, n_envs=2, n_agents=7)
+    env = make_env(task_for(protocol), protocol, history=3, n_envs=2, n_agents=7)
+    size = COLIAS.n_beams + available_protocols()[protocol].size(HistogramConfig())
     obs = env.reset()
-    assert obs.shape == (2, 7, 3, 2 + OBS_SIZES[protocol])
+    assert obs.shape == (2, 7, 3, 2 + size)
     assert obs.dtype == np.float32
     obs, reward, done, info = env.step(np.zeros((2, 7, 2)))
-    assert obs.shape == (2, 7, 3, 2 + OBS_SIZES[protocol])
+    assert obs.shape == (2, 7, 3, 2 + size)
     assert reward.shape == (2,) and done.shape == (2,)
     assert np.isfinite(obs).all()
+
+
+@pytest.mark.parametrize("protocol", list(PAPER_OBS_SIZES))
+def test_the_built_in_protocols_have_the_sizes_of_their_definition(protocol):
+    env = make_env(task_for(protocol), protocol, history=2, n_envs=1)
+    assert env.obs_dim == PAPER_OBS_SIZES[protocol]
 
 
 def test_history_window_is_zero_padded_then_shifts():

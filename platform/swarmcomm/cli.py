@@ -11,10 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from swarmcomm.env import EnvConfig, SwarmEnv, make_env
-from swarmcomm.protocols import PROTOCOLS
+from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
+from swarmcomm.plugins import PluginError
+from swarmcomm.protocols import available_protocols
 from swarmcomm.render import write_gif
 from swarmcomm.runs.paths import results_dir
-from swarmcomm.tasks import TASKS
+from swarmcomm.tasks import available_tasks, get_task
 
 
 def smooth_random_actions(
@@ -64,16 +66,17 @@ def demo_setup(args: argparse.Namespace):
         return env, mean_action, f"the policy's mean actions, {Path(args.checkpoint).name}"
     env = make_env(
         args.task,
-        args.protocol,
+        args.protocol or default_protocol(args.task),
         args.history,
         n_agents=args.agents,
         seed=args.seed,
         auto_reset=args.steps > EnvConfig.episode_steps,
     )
-    if args.controller == "chain":
-        from swarmcomm.learn.scripted import ChainController
+    if args.controller and args.controller != "random":
+        from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
 
-        return env, ChainController(env), "the scripted chain builder"
+        controller = SCRIPTED_CONTROLLERS[args.controller]
+        return env, controller(env), f"the scripted controller {args.controller!r}"
     rng = np.random.default_rng(args.seed)
     actions = np.zeros((1, env.n_agents, env.act_dim))
 
@@ -158,7 +161,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from swarmcomm.learn import TrainConfig
-    from swarmcomm.learn.evaluate import evaluate_chain, evaluate_policy, evaluate_random
+    from swarmcomm.learn.evaluate import evaluate_policy, evaluate_random, evaluate_scripted
     from swarmcomm.runs import train as runs_train
 
     agents = parse_agents(args.agents)
@@ -176,10 +179,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         rows = [evaluate_policy(policy, config, n, args.episodes, args.seed) for n in agents]
     else:
         config = TrainConfig(task=args.task, protocol=args.protocol or default_protocol(args.task))
-        evaluate = evaluate_chain if args.controller == "chain" else evaluate_random
-        if args.controller == "chain" and config.task != "link":
-            raise ValueError(f"--controller chain needs --task link, got {config.task!r}")
-        rows = [evaluate(config, n, args.episodes, args.seed) for n in agents]
+        if args.controller == "random":
+            rows = [evaluate_random(config, n, args.episodes, args.seed) for n in agents]
+        else:
+            rows = [
+                evaluate_scripted(args.controller, config, n, args.episodes, args.seed)
+                for n in agents
+            ]
     names = list(rows[0])
     print("  ".join(f"{n:>12s}" for n in names))
     for row in rows:
@@ -190,7 +196,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def default_protocol(task: str) -> str:
-    return "2dsp" if task == "link" else "2d"
+    return get_task(task).default_protocol
 
 
 def cmd_export_policy(args: argparse.Namespace) -> int:
@@ -242,7 +248,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from swarmcomm.runs.executors import make_executor
     from swarmcomm.runs.registry import load_sweep, unique_cells
-    from swarmcomm.runs.sweep import run_sweep
+    from swarmcomm.runs.sweep import cell_states, run_sweep
+    from swarmcomm.runs.tracking import open_store
 
     sweep = load_sweep(args.name, args.seeds, args.budget)
     cells = unique_cells(sweep)
@@ -263,6 +270,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         f"sweep {sweep.name}: {counts['finished']} finished, {counts['failed']} failed "
         f"of {len(cells)} cells"
     )
+    if counts["failed"]:
+        states = cell_states(open_store(args.tracking_uri), args.experiment, cells)
+        for cell in cells:
+            if states[cell.key].status != "finished":
+                why = states[cell.key].reason or "no reason recorded"
+                print(f"  failed: {cell.sweep}/{cell.variant} seed {cell.seed}: {why}")
     return 0 if counts["failed"] == 0 else 1
 
 
@@ -367,6 +380,10 @@ def cmd_status(args: argparse.Namespace) -> int:
         for s in ("finished", "running", "failed", "dead", "pending")
     }
     print("  ".join(f"{k} {v}" for k, v in counts.items()))
+    failed = [c for c in cells if states[c.key].status in ("failed", "dead")]
+    for cell in failed:
+        why = states[cell.key].reason or "no reason recorded"
+        print(f"why {cell.sweep}/{cell.variant} seed {cell.seed} failed: {why}")
     return 0
 
 
@@ -561,12 +578,16 @@ def cmd_list(args: argparse.Namespace) -> int:
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
 
     sweeps = list_sweeps()
-    width = max(len(name) for name in [*TASKS, *PROTOCOLS, *sweeps])
+    tasks, protocols = available_tasks(), available_protocols()
+    width = max(len(name) for name in [*tasks, *protocols, *sweeps])
     print("tasks:")
-    for name, task in TASKS.items():
+    for name, task in tasks.items():
         print(f"  {name:{width}s}  {task.description}")
+        for metric in task.metrics:
+            direction = "higher is better" if metric.higher_is_better else "lower is better"
+            print(f"  {'':{width}s}    metric {metric.name}: {metric.description} ({direction})")
     print("protocols:")
-    for name, protocol in PROTOCOLS.items():
+    for name, protocol in protocols.items():
         print(f"  {name:{width}s}  {protocol.description}")
     print("sweeps:")
     for name in sweeps:
@@ -577,11 +598,13 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="platform", description=__doc__)
+    tasks, protocols = sorted(available_tasks()), list(available_protocols())
+    controllers = ["random", *SCRIPTED_CONTROLLERS]
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="write a GIF of one episode to results/")
-    demo.add_argument("--task", default="edge", choices=sorted(TASKS))
-    demo.add_argument("--protocol", default="2d", choices=list(PROTOCOLS))
+    demo.add_argument("--task", default="edge", choices=tasks)
+    demo.add_argument("--protocol", choices=protocols, help="default: the task's own")
     demo.add_argument("--history", type=int, default=2)
     demo.add_argument("--agents", type=int, default=10)
     demo.add_argument("--seed", type=int, default=0)
@@ -595,9 +618,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument(
         "--controller",
-        choices=["random", "chain"],
+        choices=controllers,
         default="random",
-        help="without --checkpoint: smooth random commands, or the scripted chain (link task)",
+        help="without --checkpoint: smooth random commands, or a scripted controller "
+        "(chain: the link task's chain builder)",
     )
     demo.set_defaults(func=cmd_demo)
 
@@ -605,8 +629,8 @@ def build_parser() -> argparse.ArgumentParser:
     listing.set_defaults(func=cmd_list)
 
     train = sub.add_parser("train", help="train a shared TRPO policy, tracked in MLflow")
-    train.add_argument("--task", choices=sorted(TASKS))
-    train.add_argument("--protocol", choices=list(PROTOCOLS))
+    train.add_argument("--task", choices=tasks)
+    train.add_argument("--protocol", choices=protocols)
     train.add_argument("--history", type=int)
     train.add_argument("--seed", type=int)
     train.add_argument("--iterations", type=int)
@@ -644,8 +668,8 @@ def build_parser() -> argparse.ArgumentParser:
     status.set_defaults(func=cmd_status)
 
     tune = sub.add_parser("tune", help="Optuna over the TRPO hyperparameters")
-    tune.add_argument("task", choices=sorted(TASKS))
-    tune.add_argument("--protocol", required=True, choices=list(PROTOCOLS))
+    tune.add_argument("task", choices=tasks)
+    tune.add_argument("--protocol", required=True, choices=protocols)
     tune.add_argument("--history", type=int, default=2)
     tune.add_argument("--trials", type=int, default=20)
     tune.add_argument(
@@ -692,11 +716,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--checkpoint", metavar="PATH", help="a policy file instead of a run")
     evaluate.add_argument(
         "--controller",
-        choices=["random", "chain"],
-        help="a baseline instead: uniformly random commands, or the scripted chain builder",
+        choices=controllers,
+        help="a baseline instead: uniformly random commands, or a scripted controller "
+        "(chain: the link task's chain builder)",
     )
-    evaluate.add_argument("--task", default="link", choices=sorted(TASKS), help="for --controller")
-    evaluate.add_argument("--protocol", choices=list(PROTOCOLS), help="for --controller")
+    evaluate.add_argument("--task", default="link", choices=tasks, help="for --controller")
+    evaluate.add_argument("--protocol", choices=protocols, help="for --controller")
     evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
     evaluate.add_argument("--episodes", type=int, default=10)
     evaluate.add_argument("--seed", type=int, default=12345, help="placements of the episodes")
@@ -746,7 +771,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()  # loads the installed plugins: their tasks are choices
+    except PluginError as error:
+        print(f"platform: error: {error}", file=sys.stderr)
+        return 2
     args = parser.parse_args(argv)
     for name in (
         "steps",
@@ -767,7 +796,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--retries must be >= 0")
     try:
         return args.func(args)
-    except ValueError as error:
+    except (ValueError, PluginError) as error:
         print(f"platform {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -10,11 +10,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from swarmcomm.protocols import HistogramConfig, Protocol, get_protocol
-from swarmcomm.protocols.registry import N_POINTS, encode_path_length, shortest_paths
+from swarmcomm.protocols.scene_features import encode_path_length, shortest_paths
 from swarmcomm.sim import COLIAS, SwarmWorld, random_placement
 from swarmcomm.sim.scene import Scene
 from swarmcomm.sim.sensors import ir_readings
-from swarmcomm.tasks import TASKS, Task, get_task
+from swarmcomm.tasks import Task, available_tasks, get_task, metric_names
 
 ACT_DIM = 2  # left and right wheel
 
@@ -48,11 +48,12 @@ class EnvConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
         self.histogram_config()  # validates radius and bins
-        if protocol.needs_points and get_task(self.task).n_points != N_POINTS:
-            allowed = [name for name, task in TASKS.items() if task.n_points == N_POINTS]
+        if protocol.points and get_task(self.task).n_points != protocol.points:
+            tasks = available_tasks().items()
+            allowed = [name for name, task in tasks if task.n_points == protocol.points]
             raise ValueError(
-                f"protocol {self.protocol!r} needs points of interest; allowed tasks: "
-                f"{', '.join(allowed)} (got {self.task!r})"
+                f"protocol {self.protocol!r} reads {protocol.points} points of interest; "
+                f"allowed tasks: {', '.join(allowed)} (got {self.task!r})"
             )
 
     def histogram_config(self) -> HistogramConfig:
@@ -98,7 +99,7 @@ class SwarmEnv:
         self._history = np.zeros((e, n, config.history, self.pair_dim), dtype=np.float32)
         self._steps = np.zeros(e, dtype=np.int64)
         self._returns = np.zeros(e)
-        self._metric_sums = {name: np.zeros(e) for name in self.task.metric_names}
+        self._metric_sums = {name: np.zeros(e) for name in metric_names(self.task)}
         self.scene: Scene | None = None
 
     # -- public state -----------------------------------------------------------------------
@@ -312,7 +313,7 @@ def make_env(
     """Create a batched swarm environment.
 
     Args:
-        task: ``"edge"`` or ``"link"`` (see `swarmcomm.tasks.TASKS`).
+        task: a registered task's name, e.g. ``"edge"`` or ``"link"`` (`swarmcomm.tasks`).
         protocol: ``"sensor"``, ``"d"``, ``"b"``, ``"1d"``, ``"2d"`` or ``"2dsp"``.
         history: number of (action, observation) pairs per robot observation.
         params: further `EnvConfig` fields (``radius``, ``arena_size``, ``substeps``, ...).

@@ -22,17 +22,16 @@ import pandas as pd
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.analysis import (
-    check_claims,
     check_supplement_claims,
     final_trend,
     final_values,
     learning_curves,
     metric_histories,
+    paper_claims,
     sweep_runs,
 )
 from swarmcomm.analysis.figures import save_panels
 from swarmcomm.analysis.report import (
-    TASK_METRICS,
     ablation_table,
     beats_random_everywhere,
     block_content,
@@ -43,9 +42,11 @@ from swarmcomm.analysis.report import (
     final_table,
     replace_blocks,
     swarm_size_table,
+    task_metrics,
 )
 from swarmcomm.learn import TrainConfig, evaluate_random
-from swarmcomm.learn.evaluate import evaluate_chain
+from swarmcomm.learn.evaluate import evaluate_scripted
+from swarmcomm.learn.scripted import scripted_controllers
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
@@ -270,7 +271,7 @@ def final_frames(
     runs: pd.DataFrame, histories: pd.DataFrame, tasks: list[str]
 ) -> dict[str, pd.DataFrame]:
     """`final_values` of the return and of the tasks' metrics, and ``trend`` of the return."""
-    metrics = ["return_mean"] + [m for task in tasks for m, _, _ in TASK_METRICS[task]]
+    metrics = ["return_mean"] + [m for task in tasks for m, _, _ in task_metrics(task)]
     finals = {m: final_values(runs, histories, m) for m in metrics}
     finals["trend"] = final_trend(runs, histories)
     return finals
@@ -286,13 +287,13 @@ def report_blocks(
     options: Options,
 ) -> dict[str, str]:
     """The generated blocks of the report, by name."""
-    finals = final_frames(runs, histories, list(TASK_METRICS))
+    finals = final_frames(runs, histories, sorted({cell.config.task for cell in sweep.cells}))
     blocks = {"setup": setup_text(client, sweep, runs, options)}
     for part in sweep.parts:
         blocks[f"final-{part}"] = final_table(
             finals, part, part_variants(sweep, part), part_task(sweep, part)
         )
-    claims = check_claims(finals["return_mean"], finals["edges"], finals["linked"])
+    claims = paper_claims(lambda metric: finals.get(metric))
     blocks["claims"] = claims_table(claims)
     for task, frame in trained.items():
         verdict = "supported" if beats_random_everywhere(frame, random[task]) else "not supported"
@@ -333,7 +334,7 @@ def supplement_blocks(
             blocks[f"ablation-{sweep.name}"] = "\n".join(
                 lines + [ablation_block(client, sweep, runs, histories, finals, options, log)]
             )
-            if config.task == "link":
+            if scripted_controllers(config.task):
                 blocks[f"bounds-{sweep.name}"] = bounds_block(config, options)
             continue
         lines.append(final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task))
@@ -377,13 +378,18 @@ def ablation_block(
 
 
 def bounds_block(config: TrainConfig, options: Options) -> str:
-    """The scripted chain builder and random actions on every evaluated swarm size."""
+    """The task's scripted controllers and random actions on every evaluated swarm size."""
     sizes = sorted({5, 10, 20, *options.sizes})
     episodes = max(options.episodes, 20)
     rows = []
-    for name, evaluate in (("scripted chain", evaluate_chain), ("random actions", evaluate_random)):
+    for name in scripted_controllers(config.task):
         for n in sizes:
-            rows.append({"controller": name, **evaluate(config, n, episodes, EVAL_SEED)})
+            evaluated = evaluate_scripted(name, config, n, episodes, EVAL_SEED)
+            rows.append({"controller": f"scripted {name}", **evaluated})
+    for n in sizes:
+        rows.append(
+            {"controller": "random actions", **evaluate_random(config, n, episodes, EVAL_SEED)}
+        )
     return (
         bounds_table(rows, config.task)
         + f"\n\n{episodes} episodes per row, placements from evaluation seed {EVAL_SEED}."

@@ -37,9 +37,18 @@ def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
         charts = at.get("plotly_chart")
         assert len(charts) == 1
         assert "(n=2)" in charts[0].proto.spec
+        metric = at.selectbox[1]  # the return, then what the edge task declares, described
+        assert metric.options[:3] == [
+            "return_mean: mean episode return",
+            "edges: pairs 10-16 cm apart, per step (↑)",
+            "too_close: pairs at most 7 cm apart, per step (↓)",
+        ]
     if page == "Comparison":
         final = at.dataframe[0].value
         assert set(final["variant"]) == {"2d", "sensor"} and (final["seeds"] == 2).all()
+        task_table = at.dataframe[1].value
+        assert {"edges", "too_close"} <= set(task_table.columns)
+        assert set(task_table["variant"]) == {"2d", "sensor"}
     if page == "Run":
         assert at.dataframe[0].value.shape[0] > 20  # the config
     if page == "Replay":
@@ -106,9 +115,10 @@ def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
     assert any("agents" in t.columns and list(t["agents"]) == [3, 6] for t in tables)
     assert "Diagnostics" in [h.value for h in at.subheader]
     metric_captions = [c.value for c in at.caption]
-    for metric in ("return_mean", "kl", "value_loss", "agent_steps_per_s"):
+    for metric in ("return_mean", "kl", "value_loss", "agent_steps_per_s", "edges", "too_close"):
         assert metric in metric_captions, metric
-    assert len(at.get("vega_lite_chart")) == 10  # 6 training metrics + 4 diagnostics, drawn
+    # 6 training metrics, the edge task's 2 declared metrics, 4 diagnostics, drawn
+    assert len(at.get("vega_lite_chart")) == 12
     captions = " ".join(c.value for c in at.caption)
     for metric in ("explained_variance", "rewarded_fraction", "entropy", "policy_std"):
         assert f"**{metric}**" in captions, metric

@@ -10,7 +10,7 @@ from helpers import (
     random_swarm,
     rotate_translate,
 )
-from swarmcomm.protocols import PROTOCOLS, HistogramConfig, get_protocol
+from swarmcomm.protocols import HistogramConfig, available_protocols, get_protocol
 from swarmcomm.sim.scene import Scene
 
 RADIUS = 0.25
@@ -74,28 +74,30 @@ def test_2dsp_matches_brute_force(rng):
     assert (expected.reshape(3, 14, 2, 37)[..., 32] == 1).any()  # a point seen directly
 
 
-@pytest.mark.parametrize("name", list(PROTOCOLS))
+@pytest.mark.parametrize("name", list(available_protocols()))
 def test_every_protocol_is_invariant_to_rotation_translation_and_robot_order(rng, name):
     positions, angles = random_swarm(rng, n_envs=2, n_agents=12, size=0.8)
-    points = rng.uniform(0, 0.8, size=(2, 2, 2)) if PROTOCOLS[name].needs_points else None
+    n_points = get_protocol(name).points
+    points = rng.uniform(0, 0.8, size=(2, n_points, 2)) if n_points else None
     base = features(name, positions, angles, points)
     moved, moved_angles = rotate_translate(positions, angles, 0.9, [2.0, -1.0])
     moved_points = None
     if points is not None:
-        moved_points, _ = rotate_translate(points, np.zeros((2, 2)), 0.9, [2.0, -1.0])
+        moved_points, _ = rotate_translate(points, np.zeros((2, n_points)), 0.9, [2.0, -1.0])
     np.testing.assert_allclose(features(name, moved, moved_angles, moved_points), base, atol=1e-9)
     perm = rng.permutation(12)
     permuted = features(name, positions[:, perm], angles[:, perm], points)
     np.testing.assert_allclose(permuted, base[:, perm], atol=1e-12)
 
 
-@pytest.mark.parametrize("name", list(PROTOCOLS))
+@pytest.mark.parametrize("name", list(available_protocols()))
 def test_every_protocol_has_one_size_whatever_the_swarm(rng, name):
     sizes = set()
     for n in (1, 5, 30):
         positions, angles = random_swarm(rng, n_envs=2, n_agents=n)
-        points = rng.uniform(0, 0.6, size=(2, 2, 2)) if PROTOCOLS[name].needs_points else None
+        n_points = get_protocol(name).points
+        points = rng.uniform(0, 0.6, size=(2, n_points, 2)) if n_points else None
         out = features(name, positions, angles, points)
         assert out.shape[:2] == (2, n)
         sizes.add(out.shape[2])
-    assert sizes == {PROTOCOLS[name].size(CONFIG)}
+    assert sizes == {get_protocol(name).size(CONFIG)}

@@ -61,7 +61,7 @@ def test_partition_holds_minimum_announced_path_per_cell(rng):
 
 def test_2dsp_variants_extend_2dsp_without_changing_it(rng):
     from swarmcomm import make_env
-    from swarmcomm.protocols.registry import NO_PATH_CODE
+    from swarmcomm.protocols.shortest_path_nopath import NO_PATH_CODE
 
     envs = {
         name: make_env("link", name, history=1, n_envs=4, n_agents=12, seed=7)

@@ -1,7 +1,7 @@
 """Analysis: sweep runs and curves from MLflow into pandas, statistics, the paper's claims."""
 
-from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims
-from swarmcomm.analysis.load import CURVE_METRICS, HistoryCache, metric_histories, sweep_runs
+from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims, paper_claims
+from swarmcomm.analysis.load import HistoryCache, curve_metrics, metric_histories, sweep_runs
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
     compare,
@@ -13,11 +13,11 @@ from swarmcomm.analysis.stats import (
 )
 
 __all__ = [
-    "CURVE_METRICS",
     "Claim",
     "bootstrap_ci",
     "check_claims",
     "check_supplement_claims",
+    "curve_metrics",
     "compare",
     "final_performance",
     "final_trend",
@@ -26,5 +26,6 @@ __all__ = [
     "learning_curves",
     "HistoryCache",
     "metric_histories",
+    "paper_claims",
     "sweep_runs",
 ]

@@ -6,6 +6,7 @@ Each check compares per-seed final values with bootstrap confidence intervals an
 the reference's mean.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pandas as pd
@@ -147,6 +148,15 @@ def check_claims(
         ]
         claims.append(Claim("link-obs", "2dsp beats 1d and 2d", *_all(both)))
     return claims
+
+
+def paper_claims(finals_of: Callable[[str], pd.DataFrame | None]) -> list[Claim]:
+    """`check_claims` with the metrics the paper's claims read, asked of ``finals_of``.
+
+    Args:
+        finals_of: a metric name -> its `final_values` frame (or None when not recorded).
+    """
+    return check_claims(finals_of("return_mean"), finals_of("edges"), finals_of("linked"))
 
 
 def check_supplement_claims(returns: pd.DataFrame, part: str) -> list[Claim]:

@@ -10,17 +10,15 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.registry import Sweep
 from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+from swarmcomm.tasks import all_metrics
 
 RUN_COLUMNS = ["part", "variant", "seed", "key", "run_id", "status", "iteration", "return_mean"]
-CURVE_METRICS = (
-    "return_mean",
-    "return_std",
-    "env_steps",
-    "edges",
-    "too_close",
-    "linked",
-    "link_quality",
-)
+TRAINING_CURVES = ("return_mean", "return_std", "env_steps")  # logged for every task
+
+
+def curve_metrics() -> tuple[str, ...]:
+    """What the curves read: the training curves and every registered task's metrics."""
+    return (*TRAINING_CURVES, *all_metrics())
 
 
 def sweep_runs(
@@ -67,9 +65,13 @@ def sweep_runs(
 
 
 def metric_histories(
-    client: MlflowClient, run_ids: list[str], metrics: tuple[str, ...] = CURVE_METRICS
+    client: MlflowClient, run_ids: list[str], metrics: tuple[str, ...] | None = None
 ) -> pd.DataFrame:
-    """Long table of metric points: run_id, metric, step, value (latest value per step)."""
+    """Long table of metric points: run_id, metric, step, value (latest value per step).
+
+    ``metrics`` defaults to `curve_metrics`.
+    """
+    metrics = curve_metrics() if metrics is None else metrics
     run_ids = [r for r in run_ids if r]
     if not run_ids:
         return pd.DataFrame(columns=["run_id", "metric", "step", "value"])
@@ -121,9 +123,9 @@ class HistoryCache:
     """Metric histories for pages that refresh: a finished run's history is read once, only
     unfinished runs are read again on each call."""
 
-    def __init__(self, client: MlflowClient, metrics: tuple[str, ...] = CURVE_METRICS) -> None:
+    def __init__(self, client: MlflowClient, metrics: tuple[str, ...] | None = None) -> None:
         self.client = client
-        self.metrics = metrics
+        self.metrics = curve_metrics() if metrics is None else metrics
         self._finished: dict[str, pd.DataFrame] = {}
 
     def histories(self, runs: pd.DataFrame) -> pd.DataFrame:

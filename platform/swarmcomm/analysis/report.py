@@ -16,13 +16,14 @@ import pandas as pd
 
 from swarmcomm.analysis.claims import Claim
 from swarmcomm.analysis.stats import bootstrap_ci, compare, final_performance
+from swarmcomm.tasks import get_task
 
-# Per-step task metrics shown next to the return, per task: (metric, column title, format).
-TASK_METRICS = {
-    "edge": [("edges", "edges/step", "{:.2f}"), ("too_close", "too close/step", "{:.2f}")],
-    "link": [("linked", "linked", "{:.0%}"), ("link_quality", "link quality", "{:.2f}")],
-}
 TREND = "still rising? (last 10 − previous 10 its)"
+
+
+def task_metrics(task: str) -> list[tuple[str, str, str]]:
+    """The task's declared per-step metrics as (metric, column title, format), in its order."""
+    return [(metric.name, metric.label, metric.format) for metric in get_task(task).metrics]
 
 
 def _markers(name: str) -> tuple[str, str]:
@@ -73,7 +74,7 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str],
     returns = finals["return_mean"][finals["return_mean"].part == part]
     order = {variant: index for index, variant in enumerate(variants)}
     returns = returns.sort_values("variant", key=lambda v: v.map(order), kind="stable")
-    metrics = TASK_METRICS[task]
+    metrics = task_metrics(task)
     rows = []
     for _, perf in final_performance(returns).iterrows():
         row = {
@@ -120,7 +121,7 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
         trained: rows part, variant, seed, agents, return_mean and the task's metrics.
         random: rows agents, return_mean and the task's metrics (one batch of episodes).
     """
-    metrics = TASK_METRICS[task]
+    metrics = task_metrics(task)
     rows = []
     for (variant, agents), group in trained.groupby(["variant", "agents"], sort=False):
         values = group["return_mean"].to_numpy()
@@ -200,8 +201,10 @@ def ablation_table(
     """
     returns = finals["return_mean"][finals["return_mean"].part == part]
     base = returns[returns.variant == baseline]["value"].to_numpy()
-    metrics = TASK_METRICS[task]
-    eval_metric, eval_title, eval_fmt = metrics[0]
+    metrics = task_metrics(task)
+    eval_metric, eval_title, eval_fmt = (
+        metrics[0] if metrics else ("return_mean", "return", "{:.1f}")
+    )
     rows = []
     for variant in variants:
         values = returns[returns.variant == variant]["value"].to_numpy()
@@ -243,7 +246,7 @@ def ablation_table(
 
 def bounds_table(rows: list[dict[str, float]], task: str) -> str:
     """Reference controllers on several swarm sizes: rows controller, agents, metrics."""
-    metrics = TASK_METRICS[task]
+    metrics = task_metrics(task)
     spread = "return (mean ± std over episodes)"
     lines = []
     for row in rows:

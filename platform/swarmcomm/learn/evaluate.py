@@ -8,7 +8,8 @@ import torch
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.config import TrainConfig
 from swarmcomm.learn.policy import HistoryPolicy
-from swarmcomm.learn.scripted import ChainController
+from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS, ChainController
+from swarmcomm.tasks import metric_names
 
 # observations [n_envs, n_agents, history, pair_dim] -> wheel commands [n_envs, n_agents, 2]
 Controller = Callable[[np.ndarray], np.ndarray]
@@ -51,6 +52,18 @@ def evaluate_chain(
     return evaluate_controller(ChainController, config, n_agents, episodes, seed)
 
 
+def evaluate_scripted(
+    name: str, config: TrainConfig, n_agents: int, episodes: int, seed: int = 12345
+) -> dict[str, float]:
+    """The same evaluation with the scripted controller ``name`` (`SCRIPTED_CONTROLLERS`)."""
+    controller = SCRIPTED_CONTROLLERS[name]
+    if controller.task != config.task:
+        raise ValueError(
+            f"controller {name!r} solves task {controller.task!r}, not {config.task!r}"
+        )
+    return evaluate_controller(controller, config, n_agents, episodes, seed)
+
+
 def evaluate_controller(
     make_act: ControllerFactory,
     config: TrainConfig,
@@ -75,5 +88,5 @@ def evaluate_controller(
         "return_mean": float(episode["return"].mean()),
         "return_std": float(episode["return"].std()),
     }
-    row.update({name: float(np.mean(episode[name])) for name in env.task.metric_names})
+    row.update({name: float(np.mean(episode[name])) for name in metric_names(env.task)})
     return row

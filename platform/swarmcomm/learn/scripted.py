@@ -46,6 +46,8 @@ class ChainController:
     Call it with the observations (ignored: it reads ``env`` directly), once per control step.
     """
 
+    task = "link"  # the task it solves (`scripted_controllers`)
+
     def __init__(self, env: SwarmEnv, margin: float = 0.9) -> None:
         if env.task.n_points != 2:
             raise ValueError(f"the chain controller needs the link task, got {env.task.name!r}")
@@ -84,3 +86,12 @@ class ChainController:
             robots, slot_ids = linear_sum_assignment(cost)
             self._targets[arena, robots] = arena_slots[slot_ids]
             self._assigned[arena, robots] = True
+
+
+# Scripted controllers by name (``platform evaluate --controller NAME``), each solving one task.
+SCRIPTED_CONTROLLERS: dict[str, type] = {"chain": ChainController}
+
+
+def scripted_controllers(task: str) -> dict[str, type]:
+    """The scripted controllers that solve ``task``, by name."""
+    return {name: c for name, c in SCRIPTED_CONTROLLERS.items() if c.task == task}

@@ -16,6 +16,7 @@ from swarmcomm.learn.advantages import gae
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
 from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
+from swarmcomm.tasks import metric_names
 
 
 @dataclass
@@ -135,7 +136,7 @@ class Trainer:
         if not done.all():
             raise RuntimeError("episodes of all arenas must end together")
         episode = info["episode"]
-        metrics = {name: episode[name] for name in env.task.metric_names}
+        metrics = {name: episode[name] for name in metric_names(env.task)}
         self.env_steps += steps * env.n_envs
         final_states = info["final_state"] if central else None
         return Rollout(

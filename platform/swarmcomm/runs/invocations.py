@@ -17,7 +17,8 @@ from pathlib import Path
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
-from swarmcomm.runs.registry import Cell, Sweep, load_sweep
+from swarmcomm.plugins import PluginError, import_modules
+from swarmcomm.runs.registry import Cell, Sweep, load_sweep, sweep_name
 from swarmcomm.runs.tracking import experiment_id
 
 RECORD = "invocation.json"
@@ -65,6 +66,8 @@ def record_invocation(client: MlflowClient, experiment: str, sweep: Sweep) -> st
         "baseline": sweep.baseline,
         "budget": sweep.budget,
         "seeds": sweep.seeds,
+        "imports": list(sweep.imports),
+        "import_paths": list(sweep.import_paths),
         "cells": [
             {
                 "part": c.sweep,
@@ -106,6 +109,16 @@ def _read_record(client: MlflowClient, run_id: str) -> Sweep | None:
         except Exception:  # noqa: BLE001 - a parent run killed before its record was written
             return None
         record = json.loads(Path(path).read_text())
+    imports = tuple(record.get("imports", ()))
+    import_paths = tuple(record.get("import_paths", ()))
+    try:
+        import_modules(imports, import_paths)
+        return _sweep_of(record, imports, import_paths)
+    except (PluginError, ValueError):  # a task or protocol this process does not have
+        return None
+
+
+def _sweep_of(record: dict, imports: tuple[str, ...], import_paths: tuple[str, ...]) -> Sweep:
     known = {f.name for f in fields(TrainConfig)}
     cells = tuple(
         Cell(
@@ -125,6 +138,8 @@ def _read_record(client: MlflowClient, run_id: str) -> Sweep | None:
         record.get("baseline"),
         record["budget"],
         record["seeds"],
+        imports,
+        import_paths,
     )
 
 
@@ -142,7 +157,7 @@ def resolve_sweep(
     """
     recorded = [
         r
-        for r in recorded_invocations(client, experiment, name)
+        for r in recorded_invocations(client, experiment, sweep_name(name))
         if (seeds is None or r.sweep.seeds == seeds)
         and (budget is None or r.sweep.budget == budget)
     ]

@@ -15,8 +15,7 @@ import torch
 from swarmcomm.learn import TrainConfig, load_policy
 from swarmcomm.learn.policy import HistoryPolicy
 from swarmcomm.runs.tracking import load_checkpoint, open_store
-
-FINAL_METRICS = ("return_mean", "linked", "link_quality", "edges", "too_close")
+from swarmcomm.tasks import get_task, metric_names
 
 
 def export_policy(run_id: str, out: Path, tracking_uri: str | None = None) -> Path:
@@ -25,12 +24,13 @@ def export_policy(run_id: str, out: Path, tracking_uri: str | None = None) -> Pa
     state = load_checkpoint(client, run_id)
     run = client.get_run(run_id)
     metrics = run.data.metrics
+    final_names = ("return_mean", *metric_names(get_task(state["config"]["task"])))
     description = {
         "run_id": run_id,
         "git_commit": run.data.tags.get("git_commit", ""),
         "iteration": int(state["iteration"]),
         "env_steps": int(state["env_steps"]),
-        "final": {name: metrics[name] for name in FINAL_METRICS if name in metrics},
+        "final": {name: metrics[name] for name in final_names if name in metrics},
         "evaluation": {k: v for k, v in metrics.items() if k.startswith("eval_")},
         "config": state["config"],
     }

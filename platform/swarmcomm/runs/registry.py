@@ -15,7 +15,13 @@ An experiment file ``experiments/NAME.toml`` either lists grid axes::
     init_log_std = 0.0        # (an empty table is the defaults); arms x grid values x seeds
     baseline = "faithful"     # optional: the variant every other is compared with (an ablation)
 
-or includes other sweeps: ``include = ["edge-history", "edge-obs"]``.
+or includes other sweeps: ``include = ["edge-history", "edge-obs"]``. Either may name modules to
+import first, ``imports = ["my_tasks"]`` (found next to the file or on the Python path): a task
+or protocol registered there is then known to the sweep and to every worker that trains it.
+
+A sweep is named by its file's stem (``experiments/NAME.toml``) or given as a path to a file
+anywhere (``platform sweep ./my-sweep.toml``); included names resolve next to the including file
+first, then in the experiments folder.
 
 A cell is one training run: the resolved config (defaults < budget < overrides < arm < grid
 values < seed) and its run key, a stable hash of that config. Cells with the same key are the same
@@ -28,13 +34,24 @@ import json
 import math
 import os
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from swarmcomm.learn import BUDGETS, TrainConfig, budget
+from swarmcomm.plugins import PluginError, import_modules
 
 MAX_CELLS = 100_000  # more cells than any machine could train: a typo, refused before expansion
-TOP_LEVEL = ("description", "budget", "seeds", "grid", "overrides", "arms", "baseline", "include")
+TOP_LEVEL = (
+    "description",
+    "budget",
+    "seeds",
+    "grid",
+    "overrides",
+    "arms",
+    "baseline",
+    "include",
+    "imports",
+)
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
     "task": "",
@@ -77,6 +94,8 @@ class Sweep:
     baseline: str | None = None  # the variant the others are compared with, if any
     budget: str = ""  # the resolved budget ("paper", or "paper+quick" for mixed parts)
     seeds: int = 0  # seeds per variant (0 when the parts differ)
+    imports: tuple[str, ...] = ()  # modules every process imports before building a cell
+    import_paths: tuple[str, ...] = ()  # folders searched first for them (the files' folders)
 
     @property
     def label(self) -> str:
@@ -111,13 +130,43 @@ def run_key(config: TrainConfig) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
+def is_sweep_file(name: str) -> bool:
+    """Does ``name`` give a file (``path/to/x.toml``) rather than a sweep's name?"""
+    return name.endswith(".toml") or os.sep in name or "/" in name
+
+
+def sweep_name(name: str) -> str:
+    """The sweep's name for a name or a file path (its stem)."""
+    return Path(name).stem if is_sweep_file(name) else name
+
+
 def load_sweep(name: str, seeds: int | None = None, budget_name: str | None = None) -> Sweep:
-    """Load and expand a named sweep; ``seeds`` and ``budget_name`` override the file's."""
+    """Load and expand a sweep by name or file path; ``seeds`` and ``budget_name`` override the
+    file's."""
+    if is_sweep_file(name):
+        path = Path(name)
+        if not path.is_file():
+            raise ExperimentError(f"no sweep file {name!r}")
+        return _load(path.stem, seeds, budget_name, stack=(), path=path.resolve())
     return _load(name, seeds, budget_name, stack=())
 
 
-def _load(name: str, seeds: int | None, budget_name: str | None, stack: tuple[str, ...]) -> Sweep:
-    path = experiments_dir() / f"{name}.toml"
+def _sweep_path(name: str, near: Path | None) -> Path:
+    """``NAME.toml`` next to the including file if there, else in the experiments folder."""
+    if near is not None and (near / f"{name}.toml").is_file():
+        return near / f"{name}.toml"
+    return experiments_dir() / f"{name}.toml"
+
+
+def _load(
+    name: str,
+    seeds: int | None,
+    budget_name: str | None,
+    stack: tuple[str, ...],
+    path: Path | None = None,
+    near: Path | None = None,
+) -> Sweep:
+    path = path or _sweep_path(name, near)
     if not path.is_file():
         raise ExperimentError(f"unknown sweep {name!r}; allowed: {', '.join(list_sweeps())}")
     if name in stack:
@@ -132,9 +181,32 @@ def _load(name: str, seeds: int | None, budget_name: str | None, stack: tuple[st
             f"{path}: unknown field(s) {sorted(unknown)}; allowed: {', '.join(TOP_LEVEL)}"
         )
     description = str(data.get("description", ""))
+    imports = _imports(path, data)
     if "include" in data:
-        return _load_include(path, name, description, data, seeds, budget_name, stack)
-    return _load_grid(path, name, description, data, seeds, budget_name)
+        sweep = _load_include(path, name, description, data, seeds, budget_name, stack)
+    else:
+        sweep = _load_grid(path, name, description, data, seeds, budget_name)
+    return replace(
+        sweep,
+        imports=tuple(dict.fromkeys((*imports, *sweep.imports))),
+        import_paths=tuple(dict.fromkeys((*_folders(imports, path), *sweep.import_paths))),
+    )
+
+
+def _folders(imports: tuple[str, ...], path: Path) -> tuple[str, ...]:
+    return (str(path.parent.resolve()),) if imports else ()
+
+
+def _imports(path: Path, data: dict) -> tuple[str, ...]:
+    """Import the file's ``imports`` (before its cells are validated); returns their names."""
+    imports = data.get("imports", [])
+    if not isinstance(imports, list) or not all(isinstance(i, str) for i in imports):
+        raise ExperimentError(f"{path}: field 'imports' must be a list of module names")
+    try:
+        import_modules(tuple(imports), _folders(tuple(imports), path))
+    except PluginError as error:
+        raise ExperimentError(f"{path}: field 'imports': {error}") from None
+    return tuple(imports)
 
 
 def _load_include(path, name, description, data, seeds, budget_name, stack) -> Sweep:
@@ -143,13 +215,24 @@ def _load_include(path, name, description, data, seeds, budget_name, stack) -> S
     include = data["include"]
     if not isinstance(include, list) or not include or not all(isinstance(i, str) for i in include):
         raise ExperimentError(f"{path}: field 'include' must be a non-empty list of sweep names")
-    parts = [_load(part, seeds, budget_name, (*stack, name)) for part in include]
+    parts = [_load(part, seeds, budget_name, (*stack, name), near=path.parent) for part in include]
     cells = tuple(cell for part in parts for cell in part.cells)
     budgets = "+".join(dict.fromkeys(part.budget for part in parts))
     part_seeds = {part.seeds for part in parts}
     n_seeds = part_seeds.pop() if len(part_seeds) == 1 else 0
     names = tuple(p for part in parts for p in part.parts)
-    return Sweep(name, description, cells, names, budget=budgets, seeds=n_seeds)
+    imports = tuple(dict.fromkeys(i for part in parts for i in part.imports))
+    folders = tuple(dict.fromkeys(f for part in parts for f in part.import_paths))
+    return Sweep(
+        name,
+        description,
+        cells,
+        names,
+        budget=budgets,
+        seeds=n_seeds,
+        imports=imports,
+        import_paths=folders,
+    )
 
 
 def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:

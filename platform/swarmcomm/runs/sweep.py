@@ -7,7 +7,10 @@ State lives only in the MLflow store, so a sweep can be killed at any moment and
   is gone is resumed at once; a run of another host is waited for while its heartbeat (a tag
   refreshed every iteration) is fresh, and resumed once it is stale;
 - a FAILED or KILLED run is resumed from its last checkpoint (or restarted when it has none),
-  at most ``retries`` more times.
+  at most ``retries`` more times;
+- a cell that fails before its run exists (an unknown task in a worker, a module that does not
+  import) gets a FAILED run of its own that records why (tag ``failure_reason``), so the store,
+  ``platform status`` and the sweep's output all say it; it is tried again like any failure.
 
 Each cell run is a child of the sweep's own MLflow run. Workers: a local process pool, or Ray
 tasks (see `swarmcomm.runs.executors`).
@@ -20,12 +23,13 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
+from swarmcomm.plugins import import_modules
 from swarmcomm.runs.invocations import record_invocation
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.tracking import experiment_id, open_store
@@ -33,6 +37,8 @@ from swarmcomm.runs.tracking import experiment_id, open_store
 SWEEP_EXPERIMENT = "sweeps"
 HEARTBEAT_TAG = "heartbeat"
 HOST_TAG, PID_TAG = "worker_host", "worker_pid"
+REASON_TAG = "failure_reason"
+NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
 STALE_AFTER_S = 120.0  # a RUNNING run without a heartbeat for this long has lost its worker
 POLL_S = 2.0
 
@@ -46,6 +52,8 @@ class CellState:
     attempts: int = 0
     iterations: int = 0
     latest_return: float | None = None
+    reason: str | None = None  # why its run failed, when it did
+    never_started: bool = False  # its latest run only records a failure before training
 
 
 def cell_states(
@@ -91,6 +99,8 @@ def _state(runs: list[Run], now: float) -> CellState:
         attempts=int(run.data.tags.get("attempts", "1")),
         iterations=int(run.data.tags.get("iteration", "0")),
         latest_return=run.data.metrics.get("return_mean"),
+        reason=run.data.tags.get(REASON_TAG) if status != "finished" else None,
+        never_started=run.data.tags.get(NEVER_STARTED_TAG) == "true",
     )
 
 
@@ -129,6 +139,20 @@ class CellJob:
     parent_run_id: str
     resume_run_id: str | None
     attempt: int
+    imports: tuple[str, ...] = ()  # the sweep's modules to import first (`Sweep.imports`)
+    import_paths: tuple[str, ...] = ()
+
+
+def cell_tags(job: CellJob) -> dict[str, str]:
+    """The tags that make a run the record of a cell (its key, sweep, variant, attempt)."""
+    return {
+        "kind": "cell",
+        "run_key": job.key,
+        "sweep": job.sweep,
+        "variant": job.variant,
+        "mlflow.parentRunId": job.parent_run_id,
+        "attempts": str(job.attempt),
+    }
 
 
 # The run a worker process is training, so that its parent watchdog can mark it KILLED.
@@ -145,6 +169,7 @@ def run_cell(job: CellJob) -> str:
 
         return progress
 
+    import_modules(job.imports, job.import_paths)
     client = open_store(job.tracking_uri)
     CURRENT_RUN.update(tracking_uri=client.tracking_uri)
     if job.resume_run_id:
@@ -162,17 +187,9 @@ def run_cell(job: CellJob) -> str:
             # Nothing to resume: say so on the old run, which stays as a FAILED record, and
             # train the cell from scratch in a new run.
             reason = "stopped before its first checkpoint; the cell was trained again in a new run"
-            client.set_tag(job.resume_run_id, "failure_reason", reason)
+            client.set_tag(job.resume_run_id, REASON_TAG, reason)
             client.set_terminated(job.resume_run_id, "FAILED")
-    tags = {
-        "kind": "cell",
-        "run_key": job.key,
-        "sweep": job.sweep,
-        "variant": job.variant,
-        "mlflow.parentRunId": job.parent_run_id,
-        "attempts": str(job.attempt),
-        **worker_tags(),
-    }
+    tags = {**cell_tags(job), **worker_tags()}
     holder: dict[str, str] = {}
     return runs_train.train(
         TrainConfig.from_dict(job.config),
@@ -240,8 +257,8 @@ def run_sweep(
     cells = schedule(unique_cells(sweep))
     parent = record_invocation(client, experiment, sweep)
     futures: dict[str, object] = {}
+    jobs: dict[str, CellJob] = {}
     gave_up: set[str] = set()
-    local_failures: Counter = Counter()  # failures before a run existed (e.g. a bad config)
     start = time.time()
     durations: list[float] = []
     started_at: dict[str, float] = {}
@@ -255,16 +272,9 @@ def run_sweep(
                 durations.append(time.time() - started_at.pop(key))
                 ended = cell_states(client, experiment, [by_key[key]])[key]  # after its end
                 events.append(_ended(by_key[key], ended, future.exception()))
+                job = jobs.pop(key)
                 if future.exception() is not None:
-                    local_failures[key] += 1
-                    state = states[key]
-                    if state.status == "running" and state.run_id:
-                        # Its worker died without a word (killed, or its pool broke): no one
-                        # trains this run any more, so it can be resumed right away.
-                        client.set_terminated(state.run_id, "KILLED")
-                        state.status = "failed"
-                    if states[key].status == "pending" and local_failures[key] > retries:
-                        gave_up.add(key)
+                    states[key] = _record_failure(client, job, ended, future.exception())
         todo = [
             c
             for c in cells
@@ -280,6 +290,7 @@ def run_sweep(
             if len(futures) >= executor.max_workers:
                 break
             attempt = state.attempts + 1 if state.status != "pending" else 1
+            resumable = state.status != "pending" and not state.never_started
             job = CellJob(
                 cell.config.to_dict(),
                 cell.key,
@@ -288,9 +299,12 @@ def run_sweep(
                 uri,
                 experiment,
                 parent,
-                state.run_id if state.status != "pending" else None,
+                state.run_id if resumable else None,
                 attempt,
+                sweep.imports,
+                sweep.import_paths,
             )
+            jobs[cell.key] = job
             futures[cell.key] = executor.submit(run_cell, job)
             started_at[cell.key] = time.time()
             how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
@@ -320,6 +334,35 @@ def run_sweep(
     )
     client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
     return final
+
+
+def _record_failure(
+    client: MlflowClient, job: CellJob, state: CellState, error: BaseException
+) -> CellState:
+    """Put a worker's error on the cell's record; returns the cell's state after it.
+
+    A cell without a run of its own gets a FAILED run saying why; a run left RUNNING by a worker
+    that died without a word (killed, or its pool broke) is marked KILLED, so that it is resumed
+    at once; either way the run counts this attempt.
+    """
+    reason = f"{type(error).__name__}: {error}"[:5000]
+    if state.status == "running" and state.run_id:
+        client.set_terminated(state.run_id, "KILLED")
+        client.set_tag(state.run_id, "attempts", str(job.attempt))
+        return CellState("failed", state.run_id, job.attempt, state.iterations, reason=reason)
+    if state.status == "failed" and state.run_id and not state.never_started:
+        if state.attempts < job.attempt:  # the worker failed before it could count the attempt
+            client.set_tag(state.run_id, "attempts", str(job.attempt))
+        if state.reason is None:
+            client.set_tag(state.run_id, REASON_TAG, reason)
+        return replace(
+            state, attempts=max(state.attempts, job.attempt), reason=state.reason or reason
+        )
+    tags = {**cell_tags(job), REASON_TAG: reason, NEVER_STARTED_TAG: "true"}
+    exp_id = experiment_id(client, job.experiment)
+    run = client.create_run(exp_id, run_name=f"{job.variant}-failed", tags=tags)
+    client.set_terminated(run.info.run_id, "FAILED")
+    return CellState("failed", run.info.run_id, job.attempt, reason=reason, never_started=True)
 
 
 def schedule(cells: list[Cell]) -> list[Cell]:

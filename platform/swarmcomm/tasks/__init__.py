@@ -1,19 +1,44 @@
-"""Tasks: edge (graph building) and link (communication link): placement, reward, registry."""
+"""Tasks: edge (graph building) and link (communication link), each a module of its own,
+registered by name (`swarmcomm.tasks.registry`); plugins add more through entry points."""
 
-from swarmcomm.tasks.edge import EdgeTask, edge_counts_from_pairs, edge_reward
-from swarmcomm.tasks.link import LinkTask, link_length, link_reward, place_link_points
-from swarmcomm.tasks.registry import TASKS, Task, get_task, register_task
+from swarmcomm.tasks.edge import EdgeTask, edge_counts_from_pairs, edge_reward  # noqa: E402, I001
+from swarmcomm.tasks.link import (  # noqa: E402
+    LinkTask,
+    link_length,
+    link_reward,
+    place_link_points,
+    shortest_link,
+)
+from swarmcomm.tasks.registry import (
+    TASKS,
+    Canvas,
+    Metric,
+    Task,
+    TaskBase,
+    all_metrics,
+    available_tasks,
+    get_task,
+    metric_names,
+    register_task,
+)
 
 __all__ = [
     "TASKS",
+    "Canvas",
     "EdgeTask",
     "LinkTask",
+    "Metric",
     "Task",
+    "TaskBase",
+    "all_metrics",
+    "available_tasks",
     "edge_counts_from_pairs",
     "edge_reward",
     "get_task",
     "link_length",
     "link_reward",
+    "metric_names",
     "place_link_points",
     "register_task",
+    "shortest_link",
 ]

@@ -4,10 +4,13 @@ import numpy as np
 
 from swarmcomm.sim.neighbors import Pairs, find_pairs
 from swarmcomm.sim.scene import Scene
+from swarmcomm.tasks.registry import Canvas, Metric, TaskBase, register_task
 
 EDGE_MIN, EDGE_MAX = 0.10, 0.16  # m, an edge is active in this range (inclusive)
 TOO_CLOSE = 0.07  # m, pairs at most this far apart are penalized
 PENALTY = 5.0
+EDGE_COLOR = (30, 144, 255)
+TOO_CLOSE_COLOR = (220, 20, 60)
 
 
 def edge_counts_from_pairs(pairs: Pairs) -> tuple[np.ndarray, np.ndarray]:
@@ -44,19 +47,33 @@ def edge_reward(positions: np.ndarray) -> np.ndarray:
     return (edges - PENALTY * too_close).reshape(batch)
 
 
-class EdgeTask:
+@register_task
+class EdgeTask(TaskBase):
     """Reward and metrics of the edge task; no points of interest."""
 
     name = "edge"
     description = "build a graph: pairs 10-16 cm apart score 1, pairs under 7 cm cost 5"
-    n_points = 0
     min_cutoff = EDGE_MAX  # m, the pairs the reward needs
-    metric_names = ("edges", "too_close")
-
-    def place_points(self, rng: np.random.Generator, n_envs: int, arena_size: float) -> None:
-        return None
+    metrics = (
+        Metric("edges", "pairs 10-16 cm apart, per step", True, "{:.2f}", "edges/step"),
+        Metric(
+            "too_close", "pairs at most 7 cm apart, per step", False, "{:.2f}", "too close/step"
+        ),
+    )
+    default_protocol = "2d"
 
     def reward(self, scene: Scene, radius: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward ``[n_envs]`` and per-step metrics ``{name: [n_envs]}``."""
         edges, too_close = edge_counts_from_pairs(scene.pairs)
         return edges - PENALTY * too_close, {"edges": edges, "too_close": too_close}
+
+    def draw(
+        self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float
+    ) -> None:
+        """Pairs in edge range in blue, too-close pairs in red."""
+        dist = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+        for a, b in zip(*np.triu_indices(len(positions), k=1), strict=True):
+            if EDGE_MIN <= dist[a, b] <= EDGE_MAX:
+                canvas.line([positions[a], positions[b]], EDGE_COLOR)
+            elif dist[a, b] <= TOO_CLOSE:
+                canvas.line([positions[a], positions[b]], TOO_CLOSE_COLOR)

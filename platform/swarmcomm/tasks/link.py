@@ -6,13 +6,19 @@ distance over the length of the shortest chain), else 0.
 """
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
-from swarmcomm.protocols.registry import shortest_paths
-from swarmcomm.protocols.shortest_paths import shortest_path_lengths
+from swarmcomm.protocols.path_lengths import shortest_path_lengths
+from swarmcomm.protocols.scene_features import shortest_paths
 from swarmcomm.sim.scene import Scene
+from swarmcomm.tasks.registry import Canvas, Metric, TaskBase, register_task
 
 MIN_SEPARATION = 0.75  # m, the points are farther apart than this
 MAX_TRIES = 10_000
+POINT_COLOR = (220, 20, 60)
+LINK_COLOR = (255, 140, 0)
+POINT_RADIUS = 0.012  # m, as drawn
 
 
 def place_link_points(
@@ -66,14 +72,44 @@ def _quality(d_opt: np.ndarray, d_sp: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d_sp), d_opt / np.where(np.isfinite(d_sp), d_sp, 1.0), 0.0)
 
 
-class LinkTask:
+def shortest_link(positions: np.ndarray, points: np.ndarray, radius: float) -> list[np.ndarray]:
+    """Vertices of the shortest chain point 0 -> robots -> point 1 (empty when unlinked).
+
+    Args:
+        positions: ``[N, 2]``; points: ``[2, 2]``; radius: longest hop, metres.
+    """
+    nodes = np.concatenate([positions, points])  # robots, then the two points
+    dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
+    n = len(positions)
+    usable = (dist <= radius) & (dist > 0)
+    usable[n, n + 1] = usable[n + 1, n] = False  # the points talk only through robots
+    rows, cols = np.nonzero(usable)
+    graph = coo_matrix((dist[rows, cols], (rows, cols)), shape=dist.shape).tocsr()
+    lengths, predecessors = dijkstra(graph, indices=n, return_predecessors=True)
+    if not np.isfinite(lengths[n + 1]):
+        return []
+    chain, node = [], n + 1
+    while node >= 0:
+        chain.append(nodes[node])
+        node = predecessors[node]
+    return chain[::-1]
+
+
+@register_task
+class LinkTask(TaskBase):
     """Reward and metrics of the link task; two points of interest per arena."""
 
     name = "link"
     description = "link two points > 0.75 m apart with a robot chain: reward d_opt / d_sp"
     n_points = 2
     min_cutoff = 0.0  # m; the reward uses the communication radius
-    metric_names = ("linked", "link_quality")
+    metrics = (
+        Metric("linked", "fraction of steps with the two points linked", True, "{:.0%}"),
+        Metric(
+            "link_quality", "d_opt / d_sp while linked, 0 otherwise", True, "{:.2f}", "link quality"
+        ),
+    )
+    default_protocol = "2dsp"
 
     def place_points(self, rng: np.random.Generator, n_envs: int, arena_size: float) -> np.ndarray:
         return place_link_points(rng, n_envs, arena_size)
@@ -85,3 +121,13 @@ class LinkTask:
         d_opt = np.linalg.norm(scene.points[:, 0] - scene.points[:, 1], axis=-1)
         quality = _quality(d_opt, d_sp)
         return quality, {"linked": np.isfinite(d_sp).astype(np.float64), "link_quality": quality}
+
+    def draw(
+        self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float
+    ) -> None:
+        """The shortest established link in orange, the two points in red."""
+        chain = shortest_link(positions, points, radius)
+        if chain:
+            canvas.line(chain, LINK_COLOR, width=4)
+        for point in points:
+            canvas.disc(point, POINT_RADIUS, POINT_COLOR)

@@ -1,0 +1,1 @@
+"""Example swarmcomm plugin: the ``rendezvous`` task and the ``nearest`` protocol."""

@@ -1,0 +1,178 @@
+"""Extending swarmcomm from outside: an installed plugin package, a module an experiment file
+imports, and a cell whose worker cannot build it (recorded with its reason)."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from swarmcomm.cli import main
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.registry import load_sweep
+from swarmcomm.runs.sweep import cell_states, run_sweep
+from swarmcomm.runs.tracking import open_store
+from swarmcomm.sim.scene import Scene
+from swarmcomm.tasks import TASKS, Metric, TaskBase, register_task
+
+EXAMPLE = Path(__file__).parent / "plugins" / "swarmcomm-rendezvous"
+
+
+@pytest.fixture(scope="module")
+def plugin_env(tmp_path_factory) -> dict[str, str]:
+    """The process environment of a user who pip-installed the example plugin."""
+    site, source = tmp_path_factory.mktemp("site"), tmp_path_factory.mktemp("src") / "plugin"
+    shutil.copytree(EXAMPLE, source)  # pip builds in the source tree: keep the repository clean
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", site, source],
+        check=True,
+    )
+    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(site), env.get("PYTHONPATH")) if p)
+    return env
+
+
+def platform(env: dict[str, str], *args: str, cwd: Path) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-c", "import sys; from swarmcomm.cli import main; sys.exit(main())"]
+    return subprocess.run(
+        [*command, *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=600
+    )
+
+
+def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_env, tmp_path):
+    listing = platform(plugin_env, "list", cwd=tmp_path)
+    assert listing.returncode == 0, listing.stderr
+    assert "rendezvous" in listing.stdout and "nearest" in listing.stdout
+    assert "metric mean_distance" in listing.stdout
+
+    uri = f"sqlite:///{tmp_path / 'store.db'}"
+    sweep_file = str(EXAMPLE / "rendezvous.toml")
+    swept = platform(
+        plugin_env, "sweep", sweep_file, "--workers", "2", "--tracking-uri", uri, cwd=tmp_path
+    )
+    assert swept.returncode == 0, swept.stdout + swept.stderr
+    assert "2 finished, 0 failed of 2 cells" in swept.stdout
+
+    status = platform(plugin_env, "status", sweep_file, "--tracking-uri", uri, cwd=tmp_path)
+    assert "finished 2" in status.stdout, status.stdout + status.stderr
+
+    read = (
+        "import sys; from swarmcomm.analysis import curve_metrics, metric_histories;"
+        "from swarmcomm.runs.tracking import open_store; c = open_store(sys.argv[1]);"
+        "exp = c.get_experiment_by_name('sweeps').experiment_id;"
+        "runs = c.search_runs([exp], \"tags.kind = 'cell'\");"
+        "h = metric_histories(c, [r.info.run_id for r in runs]);"
+        "print(sorted(set(h.metric)), 'mean_distance' in curve_metrics())"
+    )
+    curves = subprocess.run(
+        [sys.executable, "-c", read, uri], env=plugin_env, capture_output=True, text=True
+    )
+    assert "'mean_distance'" in curves.stdout and curves.stdout.strip().endswith("True"), curves
+
+    gif = tmp_path / "rendezvous.gif"
+    demo = platform(
+        plugin_env,
+        "demo",
+        "--task",
+        "rendezvous",
+        "--steps",
+        "5",
+        "--every",
+        "5",
+        "--out",
+        str(gif),
+        cwd=tmp_path,
+    )
+    assert demo.returncode == 0, demo.stderr
+    assert gif.stat().st_size > 0
+
+
+def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path):
+    (tmp_path / "spread_task.py").write_text(
+        "import numpy as np\n"
+        "from swarmcomm.tasks import Metric, TaskBase, register_task\n\n"
+        "@register_task\n"
+        "class Spread(TaskBase):\n"
+        "    name = 'spread'\n"
+        "    description = 'spread out: reward the mean distance to the centre'\n"
+        "    metrics = (Metric('spread', 'mean distance to the centre (m)'),)\n\n"
+        "    def reward(self, scene, radius):\n"
+        "        centre = scene.positions.mean(axis=1, keepdims=True)\n"
+        "        spread = np.linalg.norm(scene.positions - centre, axis=-1).mean(axis=1)\n"
+        "        return spread, {'spread': spread}\n"
+    )
+    (tmp_path / "spread.toml").write_text(
+        'imports = ["spread_task"]\nbudget = "smoke"\nseeds = 1\n'
+        '[grid]\ntask = ["spread"]\nprotocol = ["2d"]\nhistory = [2]\n'
+    )
+    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
+    uri = f"sqlite:///{tmp_path / 'store.db'}"
+    swept = platform(
+        env,
+        "sweep",
+        str(tmp_path / "spread.toml"),
+        "--workers",
+        "1",
+        "--tracking-uri",
+        uri,
+        cwd=tmp_path.parent,
+    )
+    assert swept.returncode == 0, swept.stdout + swept.stderr
+    assert "1 finished, 0 failed of 1 cells" in swept.stdout
+
+
+class OnlyInThisProcess(TaskBase):
+    """A task registered in the test process only: fresh sweep workers do not know it."""
+
+    name = "only-here"
+    description = "registered by a test, never in a worker"
+    metrics = (Metric("nothing", "always 0"),)
+
+    def reward(self, scene: Scene, radius: float):
+        zeros = scene.positions[..., 0].sum(axis=1) * 0.0
+        return zeros, {"nothing": zeros}
+
+
+@pytest.fixture
+def task_only_here():
+    register_task(OnlyInThisProcess)
+    yield OnlyInThisProcess.name
+    TASKS.pop(OnlyInThisProcess.name)
+
+
+def test_a_cell_failing_before_its_run_exists_is_recorded_with_its_reason(
+    task_only_here, tmp_path, capsys
+):
+    path = tmp_path / "here.toml"
+    path.write_text(
+        f'budget = "smoke"\nseeds = 1\n[grid]\ntask = ["{task_only_here}"]\n'
+        'protocol = ["2d"]\nhistory = [2]\n'
+    )
+    uri = f"sqlite:///{tmp_path / 'store.db'}"
+    sweep = load_sweep(str(path))
+    executor = LocalExecutor(1)
+    try:
+        events = []
+        counts = run_sweep(
+            sweep, executor, uri, retries=1, report=lambda r: events.extend(r.events)
+        )
+    finally:
+        executor.shutdown()
+    assert counts["failed"] == 1
+    assert any("failed: ValueError: unknown task 'only-here'" in e for e in events), events
+
+    client = open_store(uri)
+    state = cell_states(client, "sweeps", list(sweep.cells))[sweep.cells[0].key]
+    assert state.status == "failed" and state.attempts == 2  # tried, then retried once
+    assert "unknown task 'only-here'" in state.reason
+    runs = client.search_runs(
+        [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'cell'"
+    )
+    assert len(runs) == 2 and {r.info.status for r in runs} == {"FAILED"}
+
+    assert main(["status", str(path), "--tracking-uri", uri]) == 0
+    out = capsys.readouterr().out
+    assert "failed 1" in out
+    assert "why here/default seed 0 failed: ValueError: unknown task 'only-here'" in out
