@@ -185,3 +185,36 @@ def check_against_the_store(client: MlflowClient, text: str) -> None:
     low, high = (float(x) for x in statistic.split("[")[1].split("]")[0].split(", "))
     expected = "supported" if low > 0 else "not supported" if high < 0 else "inconclusive"
     assert verdict == expected
+
+
+def finals_of(values: dict[tuple[str, str], list[float]], linked: float) -> dict:
+    """`final_frames`-shaped frames: per (part, variant) the per-seed final returns."""
+    import pandas as pd
+
+    rows = [
+        {"part": part, "variant": variant, "seed": seed, "run_id": f"{variant}{seed}", "value": v}
+        for (part, variant), seeds in values.items()
+        for seed, v in enumerate(seeds)
+    ]
+    returns = pd.DataFrame(rows)
+    return {"return_mean": returns, "linked": returns.assign(value=linked)}
+
+
+def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
+    from swarmcomm.reproduce import supplement_claims
+
+    high, low = [300.0, 310.0, 320.0, 305.0], [100.0, 110.0, 90.0, 105.0]
+    panel = {("link-obs", "sensor"): low, ("link-obs", "1d"): low, ("link-obs", "2d"): low}
+    panel[("link-obs", "2dsp")] = high
+    claims = {
+        c.statement: c.verdict for c in supplement_claims(finals_of(panel, 0.3), ("link-obs",))
+    }
+    assert claims["2dsp beats 1d and 2d"] == "supported"
+    assert claims["1d beats 2d"] == "inconclusive"
+    assert "without shortest paths the swarm struggles to link (linked < 50 % of steps)" in claims
+
+    other = {("link-long", "2d"): low, ("link-long", "2dsp"): high}
+    claims = supplement_claims(finals_of(other, 0.3), ("link-long",))
+    assert [(c.panel, c.statement, c.verdict) for c in claims] == [
+        ("link-long", "2dsp beats 2d", "supported")
+    ]

@@ -30,6 +30,7 @@ from swarmcomm.analysis import (
     paper_claims,
     sweep_runs,
 )
+from swarmcomm.analysis.claims import Claim
 from swarmcomm.analysis.figures import save_panels
 from swarmcomm.analysis.report import (
     ablation_table,
@@ -323,7 +324,9 @@ def supplement_blocks(
     blocks = {}
     for sweep, runs in zip(supplements, extra, strict=True):
         config = sweep.cells[0].config
-        finals = final_frames(runs, histories, [config.task])
+        finals = final_frames(
+            runs, histories, list(dict.fromkeys(c.config.task for c in sweep.cells))
+        )
         lines = [
             f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
             f"{config.episodes_per_iter} episodes, finished runs: "
@@ -337,12 +340,28 @@ def supplement_blocks(
             if scripted_controllers(config.task):
                 blocks[f"bounds-{sweep.name}"] = bounds_block(config, options)
             continue
-        lines.append(final_table(finals, sweep.name, part_variants(sweep, sweep.name), config.task))
-        claims = check_supplement_claims(finals["return_mean"], sweep.name)
+        for part in sweep.parts:
+            variants = part_variants(sweep, part)
+            lines.append(final_table(finals, part, variants, part_task(sweep, part)))
+        claims = supplement_claims(finals, sweep.parts)
         if claims:
             lines += ["", claims_table(claims)]
         blocks[f"final-{sweep.name}"] = "\n".join(lines)
     return blocks
+
+
+def supplement_claims(finals: dict[str, pd.DataFrame], parts: tuple[str, ...]) -> list[Claim]:
+    """The paper's claims about those of ``parts`` that are its panels (a supplement that
+    includes, e.g., ``link-obs`` at other settings), and 2dsp vs 1d / 2d for the other parts."""
+    paper = [c for c in paper_claims(lambda metric: finals.get(metric)) if c.panel in parts]
+    panels = {c.panel for c in paper}
+    others = [
+        claim
+        for part in parts
+        if part not in panels
+        for claim in check_supplement_claims(finals["return_mean"], part)
+    ]
+    return paper + others
 
 
 def ablation_block(
