@@ -46,7 +46,7 @@ def variant_color(variant: str) -> str:
 PANEL_TITLES = {
     "edge-history": "edge task: history length (2d)",
     "edge-obs": "edge task: observation models (history 2)",
-    "link-obs": "link task: observation models (history 2)",
+    "link-obs": "link task: observation models (history 2, radius 0.24 m)",
     "link-long": "link task at the paper budget (history 2)",
     "link-ablations": "link/2dsp ablations, 1.2 M env steps each",
 }
