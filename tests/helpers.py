@@ -32,6 +32,11 @@ def windows_from_pairs(pairs: torch.Tensor, history: int) -> torch.Tensor:
     return windows
 
 
+# How long a server test waits for its server to exit after Ctrl-C: generous, because a loaded
+# machine (a sweep beside the tests) takes tens of seconds where an idle one takes one.
+SHUTDOWN_S = 120
+
+
 def free_port() -> int:
     """A TCP port on the loopback interface that nothing listens on."""
     with socket.socket() as s:

@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from devtools import CHROMIUM
-from helpers import free_port
+from helpers import SHUTDOWN_S, free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,7 +46,7 @@ def serve_dashboard(store):
         yield f"http://127.0.0.1:{port}"
     finally:
         os.killpg(server.pid, signal.SIGINT)
-        server.wait(timeout=30)
+        server.wait(timeout=SHUTDOWN_S)
 
 
 def wait_healthy(port: int, server: subprocess.Popen, deadline_s: float = 120) -> None:

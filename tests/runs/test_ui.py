@@ -8,7 +8,7 @@ import urllib.request
 import pytest
 
 from devtools import CHROMIUM, Browser
-from helpers import free_port
+from helpers import SHUTDOWN_S, free_port
 from swarmcomm.runs.tracking import experiment_id, open_store
 
 
@@ -47,7 +47,7 @@ def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
         assert (tmp_path / "results" / "mlflow.db").exists()
     finally:
         stop(server.pid)
-        server.wait(timeout=30)
+        server.wait(timeout=SHUTDOWN_S)
         time.sleep(2)
         leftovers = subprocess.run(["pgrep", "-f", f"--port {port}"], capture_output=True)
         if leftovers.stdout.strip():
@@ -93,4 +93,4 @@ def test_the_mlflow_browser_opens_a_sweep_on_its_runs_table(tmp_path):
         assert "Send your first trace" not in dom
     finally:
         os.kill(server.pid, signal.SIGTERM)
-        server.wait(timeout=30)
+        server.wait(timeout=SHUTDOWN_S)
