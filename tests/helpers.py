@@ -1,5 +1,6 @@
 """Shared test helpers."""
 
+import signal
 import socket
 
 import numpy as np
@@ -35,6 +36,12 @@ def windows_from_pairs(pairs: torch.Tensor, history: int) -> torch.Tensor:
 # How long a server test waits for its server to exit after Ctrl-C: generous, because a loaded
 # machine (a sweep beside the tests) takes tens of seconds where an idle one takes one.
 SHUTDOWN_S = 120
+
+
+def interruptible() -> None:
+    """Popen ``preexec_fn``: Ctrl-C (SIGINT) reaches the server as it does at a terminal, even
+    when the tests themselves run in the background, where the shell starts them ignoring it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def free_port() -> int:

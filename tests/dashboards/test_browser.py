@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 from devtools import CHROMIUM
-from helpers import SHUTDOWN_S, free_port
+from helpers import SHUTDOWN_S, free_port, interruptible
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -40,13 +40,19 @@ def serve_dashboard(store):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         start_new_session=True,
+        preexec_fn=interruptible,
     )
     try:
         wait_healthy(port, server)
         yield f"http://127.0.0.1:{port}"
     finally:
+        # These tests are about what the browser shows; Ctrl-C itself is tested in test_ui.py.
         os.killpg(server.pid, signal.SIGINT)
-        server.wait(timeout=SHUTDOWN_S)
+        try:
+            server.wait(timeout=SHUTDOWN_S)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait(timeout=SHUTDOWN_S)
 
 
 def wait_healthy(port: int, server: subprocess.Popen, deadline_s: float = 120) -> None:

@@ -8,7 +8,7 @@ import urllib.request
 import pytest
 
 from devtools import CHROMIUM, Browser
-from helpers import SHUTDOWN_S, free_port
+from helpers import SHUTDOWN_S, free_port, interruptible
 from swarmcomm.runs.tracking import experiment_id, open_store
 
 
@@ -32,6 +32,7 @@ def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         start_new_session=True,
+        preexec_fn=interruptible,
     )
     try:
         deadline = time.time() + 90
@@ -79,6 +80,7 @@ def test_the_mlflow_browser_opens_a_sweep_on_its_runs_table(tmp_path):
         stderr=subprocess.DEVNULL,
         text=True,
         start_new_session=True,
+        preexec_fn=interruptible,
     )
     try:
         lines = [server.stdout.readline() for _ in range(3)]
