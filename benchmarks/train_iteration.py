@@ -1,9 +1,15 @@
 """Time per training iteration at the default batch: collection (simulation vs policy
-inference) and update (TRPO step vs value fitting), plus agent-steps/s during training.
+inference) and update (TRPO step vs value fit), plus robot-steps/s during training.
 
     python benchmarks/train_iteration.py [--iterations 3] [--task edge --protocol 2d]
+        [--device cpu|cuda] [--rollout-device cpu|cuda] [--processes N]
 
-One process, one thread (the default ``torch_threads=1``).
+One thread per process (the default ``torch_threads=1``). ``--device`` places the learner (the
+update, value fit and GAE), ``--rollout-device`` the policy's inference during collection; the
+script also times one control step's inference on the CPU and, when there is one, on the GPU,
+for the batch the collection uses. ``--processes N`` runs N trainers at once (as N sweep
+workers sharing the machine and its GPU) and reports their total rate and what it means for
+the paper grid at the ``paper`` budget.
 """
 
 import argparse
@@ -12,20 +18,27 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
+import multiprocessing  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
-from swarmcomm.learn import TrainConfig, Trainer  # noqa: E402
+from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
+from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
+
+PAPER_GRID_RUNS = 88  # 11 variants x 8 seeds (experiments/paper.toml)
 
 
 class Stopwatch:
-    """Accumulates the time spent inside wrapped functions."""
+    """Accumulates the time spent inside wrapped functions (GPU work included: it waits for
+    the device before stopping the clock)."""
 
-    def __init__(self) -> None:
+    def __init__(self, devices: set[torch.device]) -> None:
         self.totals: dict[str, float] = {}
+        self.sync = any(d.type == "cuda" for d in devices)
 
     def wrap(self, name: str, fn):
         def timed(*args, **kwargs):
@@ -33,9 +46,80 @@ class Stopwatch:
             try:
                 return fn(*args, **kwargs)
             finally:
+                if self.sync:
+                    torch.cuda.synchronize()
                 self.totals[name] = self.totals.get(name, 0.0) + time.perf_counter() - start
 
         return timed
+
+
+def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
+    """Mean seconds per iteration of each part, and robot-steps/s, after one warm-up."""
+    trainer = Trainer(config)
+    watch = Stopwatch({trainer.device, trainer.rollout_device})
+    env = trainer.env
+    env.step = watch.wrap("simulation", env.step)
+    env.reset = watch.wrap("simulation", env.reset)
+    trainer.actor.mean_action = watch.wrap("inference", trainer.actor.mean_action)
+    trainer_module.trpo_step = watch.wrap("trpo_step", trpo_step)
+    trainer_module.fit_value = watch.wrap("value_fit", fit_value)
+    trainer.iterate()  # warm-up (and CUDA's first kernels)
+    watch.totals.clear()
+    rows = [trainer.iterate() for _ in range(iterations)]
+    parts = {k: v / iterations for k, v in watch.totals.items()}
+    return {
+        "collection": float(np.mean([r["time_collect_s"] for r in rows])),
+        "update": float(np.mean([r["time_update_s"] for r in rows])),
+        **parts,
+        "robot_steps_per_s": float(np.mean([r["agent_steps_per_s"] for r in rows])),
+    }
+
+
+def inference_step_ms(config: TrainConfig, device: torch.device, repeats: int = 200) -> float:
+    """Milliseconds for one control step's mean actions of every robot, host arrays in and out."""
+    trainer = Trainer(config.with_overrides(device="cpu", rollout_device="cpu"))
+    policy = trainer.policy.to(device)
+    obs = trainer.env.reset()
+    with torch.no_grad():
+        for _ in range(10):
+            policy.mean_action(torch.from_numpy(obs).to(device)).cpu().numpy()
+        start = time.perf_counter()
+        for _ in range(repeats):
+            policy.mean_action(torch.from_numpy(obs).to(device)).cpu().numpy()
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def _worker(config: TrainConfig, iterations: int, queue) -> None:
+    queue.put(measure(config, iterations))
+
+
+def measure_parallel(config: TrainConfig, iterations: int, processes: int) -> list[dict]:
+    context = multiprocessing.get_context("spawn")
+    queue = context.Queue()
+    workers = [
+        context.Process(target=_worker, args=(config.with_overrides(seed=i), iterations, queue))
+        for i in range(processes)
+    ]
+    for worker in workers:
+        worker.start()
+    results = [queue.get() for _ in workers]
+    for worker in workers:
+        worker.join()
+    return results
+
+
+def report(config: TrainConfig, result: dict[str, float]) -> None:
+    total = result["collection"] + result["update"]
+    print(f"iteration       {total:7.3f} s")
+    print(f"  collection    {result['collection']:7.3f} s  ({result['collection'] / total:.0%})")
+    print(f"    simulation  {result['simulation']:7.3f} s")
+    print(f"    inference   {result['inference']:7.3f} s")
+    print(f"  update        {result['update']:7.3f} s  ({result['update'] / total:.0%})")
+    print(f"    TRPO step   {result['trpo_step']:7.3f} s")
+    print(f"    value fit   {result['value_fit']:7.3f} s")
+    learning = result["inference"] + result["update"]
+    print(f"policy inference + update: {learning / total:.0%} of an iteration")
+    print(f"robot-steps/s during training: {result['robot_steps_per_s']:,.0f}")
 
 
 def main() -> None:
@@ -44,41 +128,45 @@ def main() -> None:
     parser.add_argument("--task", default="edge")
     parser.add_argument("--protocol", default="2d")
     parser.add_argument("--history", type=int, default=2)
+    parser.add_argument("--device", default="cpu", help="the learner's: cpu, cuda, auto")
+    parser.add_argument("--rollout-device", default="cpu", help="collection inference's")
+    parser.add_argument("--processes", type=int, default=1, help="trainers at once")
     args = parser.parse_args()
 
-    config = TrainConfig(task=args.task, protocol=args.protocol, history=args.history)
-    trainer = Trainer(config)
-    watch = Stopwatch()
-    env = trainer.env
-    env.step = watch.wrap("simulation", env.step)
-    env.reset = watch.wrap("simulation", env.reset)
-    trainer.policy.mean_action = watch.wrap("inference", trainer.policy.mean_action)
-    trainer_module.trpo_step = watch.wrap("trpo_step", trpo_step)
-    trainer_module.fit_value = watch.wrap("value_fit", fit_value)
-    trainer.iterate()  # warm-up
-    watch.totals.clear()
-    rows = [trainer.iterate() for _ in range(args.iterations)]
-    n = args.iterations
-    collect = np.mean([r["time_collect_s"] for r in rows])
-    update = np.mean([r["time_update_s"] for r in rows])
-    total = collect + update
-    parts = {k: v / n for k, v in watch.totals.items()}
+    config = TrainConfig(
+        task=args.task,
+        protocol=args.protocol,
+        history=args.history,
+        device=args.device,
+        rollout_device=args.rollout_device,
+    )
     samples = config.episodes_per_iter * config.episode_steps * config.n_agents
+    learner, actor = resolve_device(config.device), resolve_device(config.rollout_device)
     print(
         f"{config.task}/{config.protocol}/history {config.history}: {config.episodes_per_iter} "
         f"episodes x {config.episode_steps} steps x {config.n_agents} robots = {samples:,} "
-        f"samples per iteration, n_envs={config.n_envs}"
+        f"robot-steps per iteration, n_envs={config.n_envs}"
     )
-    print(f"iteration       {total:7.2f} s")
-    print(f"  collection    {collect:7.2f} s  ({collect / total:.0%})")
-    print(f"    simulation  {parts['simulation']:7.2f} s")
-    print(f"    inference   {parts['inference']:7.2f} s")
-    print(f"  update        {update:7.2f} s  ({update / total:.0%})")
-    print(f"    TRPO step   {parts['trpo_step']:7.2f} s")
-    print(f"    value fit   {parts['value_fit']:7.2f} s")
-    learning = parts["inference"] + update
-    print(f"policy inference + update: {learning / total:.0%} of an iteration")
-    print(f"agent-steps/s during training: {np.mean([r['agent_steps_per_s'] for r in rows]):,.0f}")
+    print(f"learner on {describe_device(learner)}, inference on {describe_device(actor)}")
+    devices = [torch.device("cpu")] + ([torch.device("cuda")] if torch.cuda.is_available() else [])
+    batch = f"{config.n_envs} x {config.n_agents} windows"
+    for device in devices:
+        ms = inference_step_ms(config, device)
+        print(f"one control step's inference ({batch}) on {device.type}: {ms:.3f} ms")
+    if args.processes == 1:
+        report(config, measure(config, args.iterations))
+        return
+    results = measure_parallel(config, args.iterations, args.processes)
+    rate = sum(r["robot_steps_per_s"] for r in results)
+    per_process = [f"{r['robot_steps_per_s']:,.0f}" for r in results]
+    print(f"{args.processes} trainers at once: {', '.join(per_process)} robot-steps/s each")
+    print(f"total: {rate:,.0f} robot-steps/s")
+    budget = BUDGETS["paper"]
+    grid = PAPER_GRID_RUNS * budget["iterations"] * samples
+    print(
+        f"paper grid ({PAPER_GRID_RUNS} runs x {budget['iterations']} iterations of "
+        f"{samples:,} robot-steps) at this rate: {grid / rate / 3600:.1f} h"
+    )
 
 
 if __name__ == "__main__":

@@ -2,9 +2,11 @@
 
 import signal
 import socket
+from pathlib import Path
 
 import numpy as np
 import torch
+from mlflow.tracking import MlflowClient
 
 
 def random_swarm(rng: np.random.Generator, n_envs: int = 6, n_agents: int = 12, size: float = 0.6):
@@ -87,3 +89,8 @@ def floyd_reference(positions, points, radius):
     for k in range(n):  # relaying only through robots
         graph = np.minimum(graph, graph[:, k : k + 1] + graph[k : k + 1, :])
     return graph[:n, n:]
+
+
+def client_for(store: Path) -> MlflowClient:
+    """A client on the sqlite store of a `store` fixture's folder."""
+    return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")

@@ -130,7 +130,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         with make_progress() as progress:
             run_id = runs_train.resume(
-                args.resume, args.tracking_uri, args.iterations, progress_bar(progress)
+                args.resume,
+                args.tracking_uri,
+                args.iterations,
+                progress_bar(progress),
+                args.device or "auto",
+                args.rollout_device or "cpu",
             )
         print(f"run {run_id} resumed and finished")
         return 0
@@ -143,6 +148,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         "iterations": args.iterations,
         "episodes_per_iter": args.episodes_per_iter,
         "n_envs": args.n_envs,
+        "device": args.device,
+        "rollout_device": args.rollout_device,
     }
     settings.update({k: v for k, v in overrides.items() if v is not None})
     if args.episodes_per_iter is None and args.n_envs is not None:
@@ -238,6 +245,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         train=not args.no_train,
         supplements=args.supplement,
         force=args.force,
+        device=args.device,
+        rollout_device=args.rollout_device,
+        gpus_per_cell=args.gpus_per_cell,
     )
     with make_sweep_display() as show:  # its total follows the sweep being run
         path = reproduce(options, show, log=show.print)
@@ -251,14 +261,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from swarmcomm.runs.sweep import cell_states, run_sweep
     from swarmcomm.runs.tracking import open_store
 
-    sweep = load_sweep(args.name, args.seeds, args.budget)
+    sweep = load_sweep(args.name, args.seeds, args.budget, args.device, args.rollout_device)
     cells = unique_cells(sweep)
     if args.dry_run:
         print(f"sweep {sweep.name}: {len(sweep.cells)} cells, {len(cells)} unique trainings")
         for cell in cells:
             print(f"  {cell.sweep:14s} {cell.variant:10s} seed {cell.seed}  key {cell.key}")
         return 0
-    executor = make_executor(args.backend, args.ray_address, args.workers)
+    executor = make_executor(args.backend, args.ray_address, args.workers, args.gpus_per_cell)
     try:
         with make_sweep_display(len(cells)) as show:
             counts = run_sweep(
@@ -410,6 +420,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         args.study,
         args.budget,
         args.tracking_uri,
+        args.device,
     )
     states = Counter(t.state.name for t in study.trials)
     print(
@@ -644,6 +655,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--tracking-uri", help="MLflow tracking URI (default: results/mlflow.db)")
     train.add_argument("--experiment", default="swarmcomm", help="MLflow experiment name")
     train.add_argument("--resume", metavar="RUN_ID", help="continue a run from its checkpoint")
+    add_placement_arguments(train)
     train.set_defaults(func=cmd_train)
 
     sweep = sub.add_parser("sweep", help="train every cell of a named sweep (resumable)")
@@ -657,6 +669,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--dry-run", action="store_true", help="list the cells, train nothing")
     sweep.add_argument("--tracking-uri")
     sweep.add_argument("--experiment", default="sweeps")
+    add_placement_arguments(sweep, gpus_per_cell=True)
     sweep.set_defaults(func=cmd_sweep)
 
     status = sub.add_parser("status", help="the state of every cell of a sweep")
@@ -682,6 +695,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--export", metavar="FILE", help="write the best parameters as an experiment file"
     )
     tune.add_argument("--tracking-uri")
+    tune.add_argument(
+        "--device", type=device_name, help="where trials learn (default: auto = CUDA if any)"
+    )
     tune.set_defaults(func=cmd_tune)
 
     ui = sub.add_parser("ui", help="the MLflow UI on the results store")
@@ -766,8 +782,40 @@ def build_parser() -> argparse.ArgumentParser:
     )
     reproduce.add_argument("--tracking-uri")
     reproduce.add_argument("--experiment", default="sweeps")
+    add_placement_arguments(reproduce, gpus_per_cell=True)
     reproduce.set_defaults(func=cmd_reproduce)
     return parser
+
+
+def add_placement_arguments(parser: argparse.ArgumentParser, gpus_per_cell: bool = False) -> None:
+    """``--device`` and ``--rollout-device`` (and, for sweeps, ``--gpus-per-cell``)."""
+    parser.add_argument(
+        "--device",
+        type=device_name,
+        help="where the update learns: auto (CUDA if available; the default), cpu, cuda, cuda:N",
+    )
+    parser.add_argument(
+        "--rollout-device",
+        type=device_name,
+        help="where the policy acts during collection (default: cpu; see benchmarks/)",
+    )
+    if gpus_per_cell:
+        parser.add_argument(
+            "--gpus-per-cell",
+            type=float,
+            default=0.0,
+            help="with --backend ray: the share of a GPU each cell asks for, e.g. 0.25",
+        )
+
+
+def device_name(text: str) -> str:
+    from swarmcomm.learn.devices import check_device_name
+
+    try:
+        check_device_name(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:

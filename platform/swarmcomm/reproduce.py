@@ -82,6 +82,9 @@ class Options:
     train: bool = True  # False: write up what the store holds, train nothing
     supplements: list[str] = field(default_factory=list)  # more sweeps, at their files' settings
     force: bool = False  # rewrite blocks even from a store with fewer finished runs
+    device: str | None = None  # where cells learn (default: each file's, else auto)
+    rollout_device: str | None = None
+    gpus_per_cell: float = 0.0  # with the Ray backend
 
 
 def reproduce(
@@ -93,8 +96,9 @@ def reproduce(
     the store holds (a fresh clone's empty store, say) keeps its blocks and figures as they are,
     unless ``options.force``.
     """
-    sweep = load_sweep(SWEEP, options.seeds, options.budget)
-    supplements = [load_sweep(name) for name in options.supplements]
+    placement = (options.device, options.rollout_device)
+    sweep = load_sweep(SWEEP, options.seeds, options.budget, *placement)
+    supplements = [load_sweep(name, None, None, *placement) for name in options.supplements]
     client = open_store(options.tracking_uri)
     if options.train:
         for grid in (sweep, *supplements):
@@ -160,7 +164,9 @@ def keeps_record(
 def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
     from swarmcomm.runs.executors import make_executor
 
-    executor = make_executor(options.backend, options.ray_address, options.workers)
+    executor = make_executor(
+        options.backend, options.ray_address, options.workers, options.gpus_per_cell
+    )
     try:
         counts = run_sweep(
             sweep, executor, options.tracking_uri, options.experiment, options.retries, show_sweep

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
+from helpers import client_for
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep, unique_cells
 from swarmcomm.runs.sweep import run_sweep, schedule
@@ -24,18 +25,6 @@ task = ["edge"]
 protocol = ["2d"]
 history = [2]
 """
-
-
-@pytest.fixture
-def store(tmp_path, monkeypatch):
-    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
-    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path / "experiments"))
-    (tmp_path / "experiments").mkdir()
-    return tmp_path
-
-
-def client_for(store: Path) -> MlflowClient:
-    return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
 
 
 def create_store(store: Path) -> None:

@@ -9,6 +9,7 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.cli import main
 from swarmcomm.env import make_env
 from swarmcomm.learn import TrainConfig, Trainer
+from swarmcomm.learn.devices import PLACEMENT_FIELDS, describe_device, resolve_device
 
 EVERY_METRIC = {
     "policy_std",
@@ -70,10 +71,12 @@ def test_train_smoke_writes_a_complete_mlflow_run(store, capsys):
     assert set(run.data.metrics) >= EVERY_METRIC
     assert [m.step for m in client.get_metric_history(run_id, "return_mean")] == [1, 2]
     config = TrainConfig().to_dict()
-    assert set(run.data.params) == set(config)
+    assert set(run.data.params) == set(config) - set(PLACEMENT_FIELDS)  # where: tags, not params
     assert run.data.params["max_kl"] == "0.01"
     for tag in ("task", "protocol", "history", "seed", "git_commit", "swarmcomm_version"):
         assert tag in run.data.tags
+    assert run.data.tags["device"] == describe_device(resolve_device("auto"))
+    assert run.data.tags["rollout_device"] == "cpu"
     artifacts = {a.path for a in client.list_artifacts(run_id)}
     assert {"config.json", "curve.csv", "checkpoints"} <= artifacts
     checkpoints = {a.path for a in client.list_artifacts(run_id, "checkpoints")}

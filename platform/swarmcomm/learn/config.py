@@ -3,6 +3,7 @@
 from dataclasses import asdict, dataclass, fields, replace
 
 from swarmcomm.env import EnvConfig
+from swarmcomm.learn.devices import check_device_name
 
 CRITICS = ("local", "central")
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
@@ -23,6 +24,9 @@ class TrainConfig:
     task learnable"): ``critic = "central"`` (a value of the arena's global state; the policy
     stays decentralized), ``obs_norm`` (running standardization of the policy's and value's
     inputs), ``skip_unrewarded`` (no policy step on a batch without a single nonzero reward).
+
+    Placement (`swarmcomm.learn.devices`): ``device`` runs the update, value fit and GAE,
+    ``rollout_device`` the policy's inference during collection. Neither is part of the run key.
     """
 
     task: str = "edge"
@@ -66,6 +70,9 @@ class TrainConfig:
     # bookkeeping
     checkpoint_every: int = 10
     torch_threads: int = 1
+    # placement: where, not what (not part of the run key; recorded as tags)
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    rollout_device: str = "cpu"
 
     def __post_init__(self) -> None:
         self.env_config()  # validates the environment fields
@@ -104,6 +111,8 @@ class TrainConfig:
         for name in ("obs_norm", "skip_unrewarded"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        check_device_name(self.device)
+        check_device_name(self.rollout_device)
         if self.cg_damping < 0:
             raise ValueError(f"cg_damping must be >= 0, got {self.cg_damping!r}")
 

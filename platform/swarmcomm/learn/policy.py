@@ -34,6 +34,10 @@ class HistoryNet(nn.Module):
         self.register_buffer("input_mean", torch.zeros(pair_dim))
         self.register_buffer("input_std", torch.ones(pair_dim))
         self.register_buffer("input_clip", torch.tensor(float("inf")))
+        # Whether inputs are standardized, as a plain bool: a forward pass on a GPU must not
+        # wait for the device to read a buffer. Kept in step with ``input_clip`` on loading.
+        self.standardizing = False
+        self.register_load_state_dict_post_hook(HistoryNet._sync_standardizing)
         self.pair_encoder = nn.Sequential(
             nn.Linear(pair_dim, pair_hidden),
             nn.Tanh(),
@@ -51,10 +55,15 @@ class HistoryNet(nn.Module):
         self.input_mean.copy_(mean)
         self.input_std.copy_(std)
         self.input_clip.fill_(clip)
+        self.standardizing = bool(torch.isfinite(torch.tensor(clip)))
+
+    @staticmethod
+    def _sync_standardizing(module: "HistoryNet", incompatible_keys) -> None:
+        module.standardizing = bool(torch.isfinite(module.input_clip))
 
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
-        if torch.isfinite(self.input_clip):  # standardizing (obs_norm); else raw, and no cost
+        if self.standardizing:  # obs_norm; else raw inputs, at no cost
             pairs = ((pairs - self.input_mean) / self.input_std).clamp(
                 -self.input_clip, self.input_clip
             )

@@ -2,8 +2,15 @@
 
 Parameter sharing as in the paper: every robot's transitions are samples of the one policy, and
 every robot receives the arena's global reward.
+
+Placement (`swarmcomm.learn.devices`): the simulation runs on the CPU; the policy and value
+networks live on ``config.device``; the rollout moves there once per iteration, after which
+GAE, the TRPO step and the value fit run there. Collection acts with ``actor``, the policy
+itself or a copy on ``config.rollout_device`` refreshed after every update. Exploration noise
+comes from one CPU generator, so a run samples the same noise on every device.
 """
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -14,6 +21,7 @@ import torch
 from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.advantages import gae
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
+from swarmcomm.learn.devices import resolve_device, to_cpu
 from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
 from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
 from swarmcomm.tasks import metric_names
@@ -36,10 +44,10 @@ class Rollout:
 class RunningMoments:
     """Running mean and variance of ``[n, D]`` samples (Chan et al.'s parallel update)."""
 
-    def __init__(self, dim: int) -> None:
+    def __init__(self, dim: int, device: torch.device | str = "cpu") -> None:
         self.count = 0.0
-        self.mean = torch.zeros(dim, dtype=torch.float64)
-        self.var = torch.ones(dim, dtype=torch.float64)
+        self.mean = torch.zeros(dim, dtype=torch.float64, device=device)
+        self.var = torch.ones(dim, dtype=torch.float64, device=device)
 
     def update(self, samples: torch.Tensor) -> None:
         samples = samples.double()
@@ -60,7 +68,9 @@ class RunningMoments:
         return {"count": self.count, "mean": self.mean, "var": self.var}
 
     def load_state_dict(self, state: dict) -> None:
-        self.count, self.mean, self.var = float(state["count"]), state["mean"], state["var"]
+        device = self.mean.device
+        self.count = float(state["count"])
+        self.mean, self.var = state["mean"].to(device), state["var"].to(device)
 
 
 class Trainer:
@@ -68,6 +78,8 @@ class Trainer:
 
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
+        self.device = resolve_device(config.device)
+        self.rollout_device = resolve_device(config.rollout_device)
         torch.set_num_threads(config.torch_threads)
         self.env = SwarmEnv(config.env_config())
         torch.manual_seed(config.seed)  # network initialization
@@ -85,7 +97,13 @@ class Trainer:
             if config.critic == "central"
             else ValueNet(history, pair_dim, **sizes)
         )
-        self.input_moments = RunningMoments(pair_dim) if config.obs_norm else None
+        # Initialized on the CPU from the seed, then moved: the same initial weights everywhere.
+        self.policy.to(self.device)
+        self.value.to(self.device)
+        self.actor = self.policy
+        if self.rollout_device != self.device:
+            self.actor = copy.deepcopy(self.policy).to(self.rollout_device).requires_grad_(False)
+        self.input_moments = RunningMoments(pair_dim, self.device) if config.obs_norm else None
         self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.iteration = 0
@@ -122,13 +140,18 @@ class Trainer:
         actions = np.empty((steps, env.n_envs, env.n_agents, env.act_dim), dtype=np.float32)
         rewards = np.empty((steps, env.n_envs), dtype=np.float32)
         states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
-        std = self.policy.log_std.detach().exp()
+        std = self.actor.log_std.detach().cpu().exp()
+        on_cpu = self.rollout_device.type == "cpu"
         for t in range(steps):
             histories[t] = obs
             if central:
                 states[t] = env.global_state()
             with torch.no_grad():
-                mean = self.policy.mean_action(torch.from_numpy(obs))
+                windows = torch.from_numpy(obs)
+                if on_cpu:
+                    mean = self.actor.mean_action(windows)
+                else:  # the one host-device round trip of a control step
+                    mean = self.actor.mean_action(windows.to(self.rollout_device)).cpu()
                 noise = torch.randn(mean.shape, generator=self.generator)
                 action = (mean + std * noise).numpy()
             actions[t] = action
@@ -151,22 +174,26 @@ class Trainer:
         )
 
     # -- learning ---------------------------------------------------------------------------
+    def _to_device(self, array: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
+
     def update(self, rollout: Rollout) -> dict[str, float]:
         cfg = self.config
         n_steps, n_arenas, n_agents = rollout.histories.shape[:3]
-        # Robots side by side: trajectories [T, B = arenas x robots, ...].
-        pairs = torch.from_numpy(rollout.histories[:, :, :, -1]).reshape(
+        # Robots side by side: trajectories [T, B = arenas x robots, ...]. A window's older
+        # pairs are earlier steps' newest pairs, so only the newest pair moves to the device.
+        pairs = self._to_device(rollout.histories[:, :, :, -1]).reshape(
             n_steps, -1, self.env.pair_dim
         )
         if self.input_moments is not None:
             self._update_input_statistics(pairs)
         value_inputs, values, last_values = self._values(rollout, pairs)
-        rewards = torch.from_numpy(rollout.rewards).repeat_interleave(n_agents, dim=1)
+        rewards = self._to_device(rollout.rewards).repeat_interleave(n_agents, dim=1)
         advantages, returns = gae(rewards, values, last_values, cfg.gamma, cfg.gae_lambda)
         ev = explained_variance(values.reshape(-1), returns.reshape(-1))
         if cfg.normalize_advantages:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-        actions = torch.from_numpy(rollout.actions).reshape(n_steps, -1, self.env.act_dim)
+        actions = self._to_device(rollout.actions).reshape(n_steps, -1, self.env.act_dim)
         batch = Batch(pairs, actions, advantages, returns)
         rewarded = float((rollout.rewards != 0).mean())
         skipped = cfg.skip_unrewarded and rewarded == 0
@@ -197,6 +224,7 @@ class Trainer:
             cfg.value_minibatch,
             self.generator,
         )
+        self._refresh_actor()
         return {
             "kl": stats.kl,
             "entropy": stats.entropy,
@@ -217,12 +245,12 @@ class Trainer:
         n_agents = self.env.n_agents
         with torch.no_grad():
             if self.config.critic == "central":
-                states = torch.from_numpy(rollout.states)  # [T, M, G]
+                states = self._to_device(rollout.states)  # [T, M, G]
                 values = self.value.trajectories(states).repeat_interleave(n_agents, dim=1)
-                last = self.value(torch.from_numpy(rollout.final_states))
+                last = self.value(self._to_device(rollout.final_states))
                 return states, values, last.repeat_interleave(n_agents)
             values = self.value.trajectories(pairs)
-            last = self.value(torch.from_numpy(rollout.final_histories)).reshape(-1)
+            last = self.value(self._to_device(rollout.final_histories)).reshape(-1)
             return pairs, values, last
 
     def _update_input_statistics(self, pairs: torch.Tensor) -> None:
@@ -233,6 +261,11 @@ class Trainer:
         self.policy.net.set_input_statistics(mean, std, OBS_NORM_CLIP)
         if isinstance(self.value, ValueNet):
             self.value.net.set_input_statistics(mean, std, OBS_NORM_CLIP)
+
+    def _refresh_actor(self) -> None:
+        """Copy the policy (weights and input statistics) into the collecting copy, if any."""
+        if self.actor is not self.policy:
+            self.actor.load_state_dict(self.policy.state_dict())
 
     def iterate(self) -> dict[str, float]:
         """One learning iteration; returns its metrics (logged with step = iteration)."""
@@ -270,29 +303,35 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        """Everything needed to continue exactly; loadable with ``weights_only=True``."""
-        return {
-            "config": self.config.to_dict(),
-            "iteration": self.iteration,
-            "env_steps": self.env_steps,
-            "policy": self.policy.state_dict(),
-            "value": self.value.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "torch_generator": self.generator.get_state(),
-            "env_rng": self.env.rng.bit_generator.state,
-            **({"input_moments": self.input_moments.state_dict()} if self.input_moments else {}),
-        }
+        """Everything needed to continue exactly, every tensor on the CPU (a checkpoint loads
+        on any device); loadable with ``weights_only=True``."""
+        return to_cpu(
+            {
+                "config": self.config.to_dict(),
+                "iteration": self.iteration,
+                "env_steps": self.env_steps,
+                "policy": self.policy.state_dict(),
+                "value": self.value.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "torch_generator": self.generator.get_state(),
+                "env_rng": self.env.rng.bit_generator.state,
+                **(
+                    {"input_moments": self.input_moments.state_dict()} if self.input_moments else {}
+                ),
+            }
+        )
 
     def load_state_dict(self, state: dict) -> None:
         self.iteration = int(state["iteration"])
         self.env_steps = int(state["env_steps"])
         self.policy.load_state_dict(state["policy"])
         self.value.load_state_dict(state["value"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.generator.set_state(state["torch_generator"])
+        self.optimizer.load_state_dict(state["optimizer"])  # moves its moments to the params'
+        self.generator.set_state(state["torch_generator"].cpu())
         self.env.rng.bit_generator.state = state["env_rng"]
         if self.input_moments is not None:
             self.input_moments.load_state_dict(state["input_moments"])
+        self._refresh_actor()
 
 
 def _concat_or_none(arrays: list[np.ndarray | None], axis: int) -> np.ndarray | None:

@@ -5,8 +5,13 @@ step: the surrogate gradient g, the natural direction s = F^-1 g by conjugate gr
 Fisher-vector products (on a subsample of the batch), scaled so that 0.5 s^T F s = max_kl, then
 a backtracking line search that accepts the first step improving the surrogate with a mean KL
 within max_kl, and restores the old parameters when none does.
+
+Device-agnostic: everything runs where the batch and the networks are. Random subsets come from
+a CPU generator (the same draws on every device); the only values read back to the host are
+scalars that decide a branch (the conjugate-gradient residual, the line search's tests).
 """
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -156,7 +161,8 @@ def trpo_step(
     n_sub = max(1, int(round(fvp_subsample * n)))
     sub = batch.pairs
     if n_sub < n:  # a random subset of whole trajectories
-        sub = batch.pairs[:, torch.randperm(n, generator=generator)[:n_sub]]
+        chosen = torch.randperm(n, generator=generator)[:n_sub]
+        sub = batch.pairs[:, chosen.to(batch.pairs.device)]
 
     fvp = fisher_product(policy, sub, cg_damping)
 
@@ -172,7 +178,7 @@ def trpo_step(
         for k in range(line_search_steps):
             vector_to_parameters(old_params + backtrack**k * full_step, params)
             new_loss, kl = (float(value) for value in surrogate_and_kl())
-            if kl <= max_kl and new_loss > old_loss and torch.isfinite(torch.tensor(new_loss)):
+            if kl <= max_kl and new_loss > old_loss and math.isfinite(new_loss):
                 return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
         vector_to_parameters(old_params, params)
     return TRPOStats(0.0, entropy, 0.0, line_search_steps, False)
@@ -200,10 +206,10 @@ def fit_value(
     per_batch = max(1, minibatch // steps)
     value.set_target_statistics(returns)
     targets = (returns - value.target_mean) / value.target_std
-    epoch_loss = 0.0
+    epoch_loss = returns.new_zeros((), dtype=torch.float64)
     for _ in range(epochs):
-        order = torch.randperm(n, generator=generator)
-        total = 0.0
+        order = torch.randperm(n, generator=generator).to(returns.device)
+        epoch_loss = returns.new_zeros((), dtype=torch.float64)  # on the device: no read-back
         for start in range(0, n, per_batch):
             index = order[start : start + per_batch]
             prediction = value.normalized_trajectories(inputs[:, index])
@@ -211,9 +217,8 @@ def fit_value(
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += float(loss.detach()) * len(index)
-        epoch_loss = total / n
-    return epoch_loss * float(value.target_std) ** 2
+            epoch_loss += loss.detach().double() * len(index)
+    return float(epoch_loss / n) * float(value.target_std) ** 2
 
 
 def explained_variance(predicted: torch.Tensor, target: torch.Tensor) -> float:

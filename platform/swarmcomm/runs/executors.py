@@ -1,6 +1,11 @@
 """Where sweep cells run: a local process pool or a Ray cluster.
 
 An executor offers ``submit(fn, job) -> concurrent.futures.Future`` and ``max_workers``.
+
+GPUs: local workers all see the machine's GPUs, so with one GPU every worker trains on it (a
+cell needs a few hundred MB of GPU memory). A Ray task sees a GPU only when it asks for one
+(Ray hides the others), so on Ray a cell asks for ``gpus_per_cell`` of a GPU, e.g. 0.25 for
+four cells per GPU; with 0 its cells train on the CPU.
 """
 
 import multiprocessing
@@ -38,13 +43,19 @@ class LocalExecutor:
 
 
 class RayExecutor:
-    """Each cell a Ray task with one CPU, on an existing cluster or a local Ray.
+    """Each cell a Ray task with one CPU (and ``gpus_per_cell`` of a GPU), on an existing
+    cluster or a local Ray.
 
     On a cluster, point the sweep at a tracking server every node can reach
     (``--tracking-uri http://HOST:5000``): the URI travels with every task.
     """
 
-    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+    def __init__(
+        self, address: str | None = None, workers: int | None = None, gpus_per_cell: float = 0.0
+    ) -> None:
+        if not 0 <= gpus_per_cell <= 1:
+            raise ValueError(f"gpus per cell must be in [0, 1], got {gpus_per_cell}")
+        self.gpus_per_cell = gpus_per_cell
         # Ray reads its auth mode when imported: a local Ray without token files (see the README
         # for clusters). Set before the import or the client expects a token the GCS never made.
         os.environ.setdefault("RAY_AUTH_MODE", "disabled")
@@ -60,12 +71,21 @@ class RayExecutor:
                 )
         self._ray = ray
         self._remote: dict = {}
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        self.max_workers = min(workers, cpus) if workers else cpus
+        resources = ray.cluster_resources()
+        slots = int(resources.get("CPU", 1))
+        if gpus_per_cell:
+            gpus = resources.get("GPU", 0)
+            if not gpus:
+                raise ValueError("cells ask for a GPU but the Ray cluster has none")
+            slots = min(slots, int(gpus / gpus_per_cell + 1e-9))
+        self.max_workers = min(workers, slots) if workers else slots
 
     def submit(self, fn, job) -> Future:
         if fn not in self._remote:
-            self._remote[fn] = self._ray.remote(num_cpus=1, max_retries=0)(fn)
+            options = {"num_cpus": 1, "max_retries": 0}
+            if self.gpus_per_cell:
+                options["num_gpus"] = self.gpus_per_cell
+            self._remote[fn] = self._ray.remote(**options)(fn)
         return self._remote[fn].remote(job).future()
 
     def shutdown(self) -> None:
@@ -74,9 +94,15 @@ class RayExecutor:
 
 
 def make_executor(
-    backend: str = "local", address: str | None = None, workers: int | None = None
+    backend: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+    gpus_per_cell: float = 0.0,
 ) -> "LocalExecutor | RayExecutor":
-    """The executor for ``--backend local|ray`` (``address``: an existing Ray cluster)."""
+    """The executor for ``--backend local|ray`` (``address``: an existing Ray cluster;
+    ``gpus_per_cell``: the share of a GPU each Ray cell asks for)."""
     if backend == "ray":
-        return RayExecutor(address, workers)
+        return RayExecutor(address, workers, gpus_per_cell)
+    if gpus_per_cell:
+        raise ValueError("--gpus-per-cell is for --backend ray (local workers share the GPUs)")
     return LocalExecutor(workers)

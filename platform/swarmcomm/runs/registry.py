@@ -15,7 +15,10 @@ An experiment file ``experiments/NAME.toml`` either lists grid axes::
     init_log_std = 0.0        # (an empty table is the defaults); arms x grid values x seeds
     baseline = "faithful"     # optional: the variant every other is compared with (an ablation)
 
-or includes other sweeps: ``include = ["edge-history", "edge-obs"]``. Either may name modules to
+or includes other sweeps: ``include = ["edge-history", "edge-obs"]``. Either may say where its
+cells train, ``device = "cuda"`` and ``rollout_device = "cpu"`` (`swarmcomm.learn.devices`;
+``--device`` overrides them, an including file's overrides its parts'; placement is not part of
+a cell's run key, so it is a top-level field, never a grid axis). Either may name modules to
 import first, ``imports = ["my_tasks"]`` (found next to the file or on the Python path): a task
 or protocol registered there is then known to the sweep and to every worker that trains it.
 
@@ -38,6 +41,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from swarmcomm.learn import BUDGETS, TrainConfig, budget
+from swarmcomm.learn.devices import PLACEMENT_FIELDS, check_device_name
 from swarmcomm.plugins import PluginError, import_modules
 
 MAX_CELLS = 100_000  # more cells than any machine could train: a typo, refused before expansion
@@ -51,6 +55,7 @@ TOP_LEVEL = (
     "baseline",
     "include",
     "imports",
+    *PLACEMENT_FIELDS,
 )
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
@@ -125,8 +130,10 @@ def list_sweeps() -> list[str]:
 
 
 def run_key(config: TrainConfig) -> str:
-    """A stable hash of the resolved config (16 hex digits)."""
-    canonical = json.dumps(config.to_dict(), sort_keys=True, separators=(",", ":"))
+    """A stable hash of the resolved config (16 hex digits), placement excluded: a cell trained
+    on a GPU is the same cell as on a CPU."""
+    what = {k: v for k, v in config.to_dict().items() if k not in PLACEMENT_FIELDS}
+    canonical = json.dumps(what, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
@@ -140,15 +147,28 @@ def sweep_name(name: str) -> str:
     return Path(name).stem if is_sweep_file(name) else name
 
 
-def load_sweep(name: str, seeds: int | None = None, budget_name: str | None = None) -> Sweep:
-    """Load and expand a sweep by name or file path; ``seeds`` and ``budget_name`` override the
-    file's."""
+def load_sweep(
+    name: str,
+    seeds: int | None = None,
+    budget_name: str | None = None,
+    device: str | None = None,
+    rollout_device: str | None = None,
+) -> Sweep:
+    """Load and expand a sweep by name or file path; ``seeds``, ``budget_name``, ``device`` and
+    ``rollout_device`` override the file's."""
+    placement = {"device": device, "rollout_device": rollout_device}
+    placement = {k: v for k, v in placement.items() if v is not None}
+    for value in placement.values():
+        try:
+            check_device_name(value)
+        except ValueError as error:
+            raise ExperimentError(str(error)) from None
     if is_sweep_file(name):
         path = Path(name)
         if not path.is_file():
             raise ExperimentError(f"no sweep file {name!r}")
-        return _load(path.stem, seeds, budget_name, stack=(), path=path.resolve())
-    return _load(name, seeds, budget_name, stack=())
+        return _load(path.stem, seeds, budget_name, placement, stack=(), path=path.resolve())
+    return _load(name, seeds, budget_name, placement, stack=())
 
 
 def _sweep_path(name: str, near: Path | None) -> Path:
@@ -162,6 +182,7 @@ def _load(
     name: str,
     seeds: int | None,
     budget_name: str | None,
+    placement: dict[str, str],
     stack: tuple[str, ...],
     path: Path | None = None,
     near: Path | None = None,
@@ -182,10 +203,11 @@ def _load(
         )
     description = str(data.get("description", ""))
     imports = _imports(path, data)
+    placement = {**_placement(path, data), **placement}
     if "include" in data:
-        sweep = _load_include(path, name, description, data, seeds, budget_name, stack)
+        sweep = _load_include(path, name, description, data, seeds, budget_name, placement, stack)
     else:
-        sweep = _load_grid(path, name, description, data, seeds, budget_name)
+        sweep = _load_grid(path, name, description, data, seeds, budget_name, placement)
     return replace(
         sweep,
         imports=tuple(dict.fromkeys((*imports, *sweep.imports))),
@@ -209,13 +231,35 @@ def _imports(path: Path, data: dict) -> tuple[str, ...]:
     return tuple(imports)
 
 
-def _load_include(path, name, description, data, seeds, budget_name, stack) -> Sweep:
+def _placement(path: Path, data: dict) -> dict[str, str]:
+    """The file's top-level ``device`` / ``rollout_device``, checked."""
+    given = {field: data[field] for field in PLACEMENT_FIELDS if field in data}
+    for field, value in given.items():
+        try:
+            check_device_name(value)
+        except ValueError as error:
+            raise ExperimentError(f"{path}: field {field!r}: {error}") from None
+    return given
+
+
+def _check_not_placement(path: Path, where: str, field: str) -> None:
+    if field in PLACEMENT_FIELDS:
+        raise ExperimentError(
+            f"{path}: field '{where}.{field}' says where cells train, not what they are; "
+            f'give it at the top level ({field} = "cuda") or with --{field.replace("_", "-")}'
+        )
+
+
+def _load_include(path, name, description, data, seeds, budget_name, placement, stack) -> Sweep:
     if "grid" in data or "arms" in data or "baseline" in data:
         raise ExperimentError(f"{path}: give either 'include' or 'grid'/'arms', not both")
     include = data["include"]
     if not isinstance(include, list) or not include or not all(isinstance(i, str) for i in include):
         raise ExperimentError(f"{path}: field 'include' must be a non-empty list of sweep names")
-    parts = [_load(part, seeds, budget_name, (*stack, name), near=path.parent) for part in include]
+    parts = [
+        _load(part, seeds, budget_name, placement, (*stack, name), near=path.parent)
+        for part in include
+    ]
     cells = tuple(cell for part in parts for cell in part.cells)
     budgets = "+".join(dict.fromkeys(part.budget for part in parts))
     part_seeds = {part.seeds for part in parts}
@@ -235,13 +279,14 @@ def _load_include(path, name, description, data, seeds, budget_name, stack) -> S
     )
 
 
-def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
-    config_fields = {f.name for f in fields(TrainConfig)} - {"seed"}
+def _load_grid(path, name, description, data, seeds, budget_name, placement) -> Sweep:
+    config_fields = {f.name for f in fields(TrainConfig)} - {"seed", *PLACEMENT_FIELDS}
     grid = data.get("grid", {})
     arms = _arms(path, data, config_fields)
     if not isinstance(grid, dict):
         raise ExperimentError(f"{path}: field 'grid' must be a table of lists")
     for axis, values in grid.items():
+        _check_not_placement(path, "grid", axis)
         if axis not in config_fields:
             raise ExperimentError(
                 f"{path}: field 'grid.{axis}' is not a config field; "
@@ -253,6 +298,7 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
     if not isinstance(overrides, dict):
         raise ExperimentError(f"{path}: field 'overrides' must be a table")
     for field in overrides:
+        _check_not_placement(path, "overrides", field)
         if field not in config_fields:
             raise ExperimentError(
                 f"{path}: field 'overrides.{field}' is not a config field; "
@@ -282,7 +328,7 @@ def _load_grid(path, name, description, data, seeds, budget_name) -> Sweep:
         variant = "-".join(names) or "default"
         for seed in range(n_seeds):
             settings = {**budget(chosen_budget), **overrides, **arms.get(arm, {}), **values}
-            settings["seed"] = seed
+            settings.update(seed=seed, **placement)
             try:
                 config = TrainConfig().with_overrides(**settings)
             except (ValueError, TypeError) as error:
@@ -304,6 +350,7 @@ def _arms(path: Path, data: dict, config_fields: set[str]) -> dict[str, dict]:
         raise ExperimentError(f"{path}: field 'arms' must be a table of tables ([arms.NAME])")
     for arm, settings in arms.items():
         for field in settings:
+            _check_not_placement(path, f"arms.{arm}", field)
             if field not in config_fields:
                 raise ExperimentError(
                     f"{path}: field 'arms.{arm}.{field}' is not a config field; "

@@ -180,6 +180,8 @@ def run_cell(job: CellJob) -> str:
                 job.resume_run_id,
                 job.tracking_uri,
                 progress=heartbeat(lambda t: _set_tags(client, job.resume_run_id, t)),
+                device=job.config.get("device", "auto"),
+                rollout_device=job.config.get("rollout_device", "cpu"),
             )
         except ValueError as error:
             if "no checkpoint" not in str(error):

@@ -17,6 +17,7 @@ from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 import swarmcomm
+from swarmcomm.learn.devices import PLACEMENT_FIELDS
 from swarmcomm.runs.paths import results_dir
 
 DEFAULT_EXPERIMENT = "swarmcomm"
@@ -110,7 +111,9 @@ class RunRecorder:
         }
         run = client.create_run(experiment_id(client, experiment), run_name=run_name, tags=all_tags)
         recorder = cls(client, run.info.run_id)
-        params = [Param(k, str(v)) for k, v in sorted(config.items())]
+        # Where a run trains is a tag (set when training starts), not a param: a param cannot
+        # change, and a run may be resumed on another device.
+        params = [Param(k, str(v)) for k, v in sorted(config.items()) if k not in PLACEMENT_FIELDS]
         for start in range(0, len(params), 100):
             client.log_batch(recorder.run_id, params=params[start : start + 100])
         recorder.log_json(config, "config.json")
@@ -158,7 +161,8 @@ class RunRecorder:
 
 
 def load_checkpoint(client: MlflowClient, run_id: str, name: str = LAST_CHECKPOINT) -> dict:
-    """A run's checkpoint, loaded with ``weights_only=True``."""
+    """A run's checkpoint, loaded with ``weights_only=True`` onto the CPU (whatever device
+    wrote it; the trainer moves it where it trains)."""
     with tempfile.TemporaryDirectory() as tmp:
         try:
             path = client.download_artifacts(run_id, f"{CHECKPOINT_DIR}/{name}", tmp)
@@ -166,4 +170,4 @@ def load_checkpoint(client: MlflowClient, run_id: str, name: str = LAST_CHECKPOI
             raise ValueError(f"run {run_id} has no checkpoint {CHECKPOINT_DIR}/{name}") from error
         import torch
 
-        return torch.load(path, weights_only=True)
+        return torch.load(path, weights_only=True, map_location="cpu")

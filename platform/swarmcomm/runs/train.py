@@ -4,6 +4,7 @@ import traceback
 from collections.abc import Callable
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
+from swarmcomm.learn.devices import describe_device
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
@@ -46,16 +47,19 @@ def resume(
     tracking_uri: str | None = None,
     iterations: int | None = None,
     progress: Progress | None = None,
+    device: str = "auto",
+    rollout_device: str = "cpu",
 ) -> str:
     """Continue a run from its last checkpoint, in the same MLflow run.
 
     ``iterations`` raises the run's total number of iterations (default: the configured one).
+    ``device`` and ``rollout_device`` say where it continues, whatever device it began on.
     """
     client = open_store(tracking_uri)
     state = load_checkpoint(client, run_id)
-    config = TrainConfig.from_dict(state["config"])
-    if iterations is not None:
-        config = config.with_overrides(iterations=iterations)
+    config = TrainConfig.from_dict(state["config"]).with_overrides(
+        iterations=iterations, device=device, rollout_device=rollout_device
+    )
     recorder = RunRecorder(client, run_id)
     client.update_run(run_id, status="RUNNING")
     recorder.set_tags({"resumed_from_iteration": str(state["iteration"])})
@@ -87,6 +91,12 @@ def _drive(
     try:
         trainer = make_trainer()
         config = trainer.config
+        recorder.set_tags(
+            {
+                "device": describe_device(trainer.device),
+                "rollout_device": describe_device(trainer.rollout_device),
+            }
+        )
         while trainer.iteration < config.iterations:
             metrics = trainer.iterate()
             if trainer.iteration > logged_through:

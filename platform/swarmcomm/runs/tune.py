@@ -140,9 +140,13 @@ def tune(
     study_name: str | None = None,
     budget_name: str = "quick",
     tracking_uri: str | None = None,
+    device: str | None = None,
 ) -> optuna.Study:
-    """Run ``trials`` more trials of the study (created or resumed), over ``workers`` processes."""
+    """Run ``trials`` more trials of the study (created or resumed), over ``workers`` processes
+    (``device``: where they learn, default auto)."""
     base = {**budget(budget_name), "task": task, "protocol": protocol, "history": history}
+    if device is not None:
+        base["device"] = device
     TrainConfig().with_overrides(**base)  # validate before anything starts
     name = study_name or f"{task}-{protocol}-h{history}-{budget_name}"
     client = open_store(tracking_uri)  # creates the MLflow store once, before the workers
