@@ -325,6 +325,9 @@ def page_run(uri: str) -> None:
     run = client(uri).get_run(run_id)
     left, right = st.columns([1, 2])
     left.subheader("Config")
+    if "device" in run.data.tags:  # where it trained (its latest start or resume)
+        rollout = run.data.tags.get("rollout_device", "?")
+        left.caption(f"trained on {run.data.tags['device']}, acting on {rollout}")
     left.dataframe(
         pd.DataFrame(sorted(run.data.params.items()), columns=["param", "value"]),
         hide_index=True,

@@ -6,6 +6,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from swarmcomm.analysis.figures import PANEL_TITLES
+from swarmcomm.learn.devices import describe_device, resolve_device
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.registry import load_sweep
 
@@ -115,6 +116,8 @@ def test_run_page_shows_an_evaluation(filled_store, monkeypatch):
     assert any("agents" in t.columns and list(t["agents"]) == [3, 6] for t in tables)
     assert "Diagnostics" in [h.value for h in at.subheader]
     metric_captions = [c.value for c in at.caption]
+    where = f"trained on {describe_device(resolve_device('auto'))}, acting on cpu"
+    assert where in metric_captions
     for metric in ("return_mean", "kl", "value_loss", "agent_steps_per_s", "edges", "too_close"):
         assert metric in metric_captions, metric
     # 6 training metrics, the edge task's 2 declared metrics, 4 diagnostics, drawn
