@@ -27,6 +27,18 @@ task = ["link"]
 protocol = ["2d", "2dsp"]
 history = [2]
 """
+# A supplement that is a paper panel at other settings (as link-panel is): a part named link-obs,
+# here the same cells as the smoke grid's link-obs 2d and 2dsp, so nothing more is trained.
+TINY_PANEL_PART = """
+budget = "smoke"
+seeds = 2
+[overrides]
+radius = 0.24
+[grid]
+task = ["link"]
+protocol = ["2d", "2dsp"]
+history = [2]
+"""
 TINY_ABLATION = """
 description = "link/2dsp, two arms, tiny"
 budget = "smoke"
@@ -64,13 +76,17 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     experiments = shutil.copytree(EXPERIMENTS, tmp_path / "experiments")
     (experiments / "tiny-link.toml").write_text(TINY_LINK)
     (experiments / "tiny-ablation.toml").write_text(TINY_ABLATION)
+    panel = tmp_path / "panel"
+    panel.mkdir()
+    (panel / "link-obs.toml").write_text(TINY_PANEL_PART)
+    (panel / "tiny-panel.toml").write_text('include = ["link-obs"]\n')
     monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
     args += ["--figures", str(figures), "--supplement", "tiny-link"]
-    args += ["--supplement", "tiny-ablation"]
+    args += ["--supplement", "tiny-ablation", "--supplement", str(panel / "tiny-panel.toml")]
     assert main(args) == 0
 
     text = report.read_text()
@@ -94,6 +110,8 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     supplement = table_rows(text, "final-tiny-link")
     assert [row[0] for row in supplement[:2]] == ["2d", "2dsp"]
     assert supplement[-1][1] == "2dsp beats 2d"  # its claims table follows its final table
+    panel_sizes = {r[0] for r in table_rows(text, "sizes-tiny-panel")}
+    assert panel_sizes == {"2d (trained on 10)", "2dsp (trained on 10)", "random actions"}
     ablation = table_rows(text, "ablation-tiny-ablation")
     assert [(row[0], row[1], row[2]) for row in ablation] == [
         ("plain", "(the baseline)", "2"),

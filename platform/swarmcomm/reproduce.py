@@ -190,6 +190,8 @@ def evaluate_sizes(
     trained: dict[str, list[dict]] = {}
     random: dict[str, pd.DataFrame] = {}
     for part, variant in SIZE_CELLS:
+        if part not in sweep.parts:
+            continue
         task = part_task(sweep, part)
         cells = finished[(finished.part == part) & (finished.variant == variant)]
         for _, cell in cells.iterrows():
@@ -302,9 +304,22 @@ def report_blocks(
         )
     claims = paper_claims(lambda metric: finals.get(metric))
     blocks["claims"] = claims_table(claims)
+    blocks.update(sizes_blocks(trained, random))
+    return blocks
+
+
+def sizes_blocks(
+    trained: dict[str, pd.DataFrame], random: dict[str, pd.DataFrame], sweep: str | None = None
+) -> dict[str, str]:
+    """Per task, the swarm-size table and its verdict: block ``sizes-TASK`` (the paper grid's)
+    or, for a supplementary sweep, ``sizes-SWEEP`` (``sizes-SWEEP-TASK`` with several tasks)."""
+    blocks = {}
     for task, frame in trained.items():
         verdict = "supported" if beats_random_everywhere(frame, random[task]) else "not supported"
-        blocks[f"sizes-{task}"] = (
+        name = f"sizes-{task}" if sweep is None else f"sizes-{sweep}"
+        if sweep is not None and len(trained) > 1:
+            name += f"-{task}"
+        blocks[name] = (
             swarm_size_table(frame, random[task], task)
             + f"\n\nA policy trained with 10 robots beats random actions on every size: "
             f'**{verdict}** ("beats random": the lower end of the bootstrap 95 % CI of the '
@@ -321,7 +336,8 @@ def supplement_blocks(
     options: Options,
     log: Callable[[str], None],
 ) -> dict[str, str]:
-    """Per supplementary sweep: its settings, final table and the claims it can test.
+    """Per supplementary sweep: its settings, final table and the claims it can test, and,
+    for a sweep that includes a paper panel (``link-panel``), that panel's swarm-size table.
 
     A sweep with a ``baseline`` (an ablation) gets the ablation table instead: every arm next
     to the baseline, with each run's mean actions on fresh placements, plus the reference
@@ -353,6 +369,11 @@ def supplement_blocks(
         if claims:
             lines += ["", claims_table(claims)]
         blocks[f"final-{sweep.name}"] = "\n".join(lines)
+        if any(part in sweep.parts for part, _ in SIZE_CELLS):
+            finished = runs.dropna(subset=["run_id"])
+            log(f"  {sweep.name}: swarm sizes {options.sizes}")
+            trained, random = evaluate_sizes(client, sweep, finished, options, log)
+            blocks.update(sizes_blocks(trained, random, sweep.name))
     return blocks
 
 
