@@ -141,17 +141,13 @@ class Trainer:
         rewards = np.empty((steps, env.n_envs), dtype=np.float32)
         states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
         std = self.actor.log_std.detach().cpu().exp()
-        on_cpu = self.rollout_device.type == "cpu"
         for t in range(steps):
             histories[t] = obs
             if central:
                 states[t] = env.global_state()
-            with torch.no_grad():
-                windows = torch.from_numpy(obs)
-                if on_cpu:
-                    mean = self.actor.mean_action(windows)
-                else:  # the one host-device round trip of a control step
-                    mean = self.actor.mean_action(windows.to(self.rollout_device)).cpu()
+            with torch.no_grad():  # on a CPU actor .to() and .cpu() return their input
+                windows = torch.from_numpy(obs).to(self.rollout_device)
+                mean = self.actor.mean_action(windows).cpu()
                 noise = torch.randn(mean.shape, generator=self.generator)
                 action = (mean + std * noise).numpy()
             actions[t] = action

@@ -157,12 +157,7 @@ def load_sweep(
     """Load and expand a sweep by name or file path; ``seeds``, ``budget_name``, ``device`` and
     ``rollout_device`` override the file's."""
     placement = {"device": device, "rollout_device": rollout_device}
-    placement = {k: v for k, v in placement.items() if v is not None}
-    for value in placement.values():
-        try:
-            check_device_name(value)
-        except ValueError as error:
-            raise ExperimentError(str(error)) from None
+    placement = {k: v for k, v in placement.items() if v is not None}  # checked by each cell
     if is_sweep_file(name):
         path = Path(name)
         if not path.is_file():
