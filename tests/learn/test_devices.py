@@ -1,12 +1,16 @@
 """Where a run trains: device names, placement outside the run key, checkpoints that load on any
 device, Ray cells that ask for a share of a GPU. The CUDA tests run where there is a GPU."""
 
+import operator
 import subprocess
 import sys
 
 import pytest
 import torch
+from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils.weak import WeakIdKeyDictionary
 
+import swarmcomm.learn.trainer as trainer_module
 from helpers import client_for
 from swarmcomm.learn import TrainConfig, Trainer, budget
 from swarmcomm.learn.devices import describe_device, resolve_device
@@ -155,6 +159,108 @@ def test_ray_cells_with_a_share_of_a_gpu_fit_the_cluster_and_train(store, monkey
     finally:
         ray.shutdown()
     assert counts["finished"] == 2
+
+
+aten = torch.ops.aten
+_COMPARISONS = {
+    aten.lt.Scalar: operator.lt,
+    aten.le.Scalar: operator.le,
+    aten.gt.Scalar: operator.gt,
+    aten.ge.Scalar: operator.ge,
+    aten.eq.Scalar: operator.eq,
+    aten.ne.Scalar: operator.ne,
+}
+
+
+class StandInDevice(TorchDispatchMode):
+    """Torch code run as if ``meta`` tensors were on a GPU, on a machine without one.
+
+    A meta tensor holds no data, and an op that mixes one with a CPU tensor (other than a 0-dim
+    scalar) fails, as it would on CUDA. Every time the host would wait for the device is
+    counted in ``waits``: a scalar read (``float()``, a branch on a tensor) or a copy to the
+    CPU. Reads are answered as if every device value were 1.0 (so ``r < 1e-10`` is false and
+    ``x > 0`` true); copies to the CPU are tensors of ones.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.waits = 0
+        self._truths = WeakIdKeyDictionary()  # device bools from comparisons -> their value
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        source = args[1] if func is aten.copy_.default else args[0]
+        on_device = isinstance(source, torch.Tensor) and source.is_meta
+        if on_device and func is aten._local_scalar_dense.default:
+            self.waits += 1
+            return self._truths.get(source, True) if source.dtype == torch.bool else 1.0
+        if on_device and func is aten._to_copy.default and kwargs.get("device") == CPU:
+            self.waits += 1
+            return torch.ones(source.shape, dtype=kwargs.get("dtype") or source.dtype)
+        if on_device and func is aten.copy_.default and not args[0].is_meta:
+            self.waits += 1
+            return args[0].fill_(1.0)
+        out = func(*args, **kwargs)
+        if on_device and func in _COMPARISONS:
+            self._truths[out] = _COMPARISONS[func](1.0, args[1])
+        return out
+
+
+CPU = torch.device("cpu")
+
+
+def _update_on_stand_in(monkeypatch, **overrides) -> tuple[Trainer, StandInDevice]:
+    """A CPU rollout, then one update by a trainer whose ``device`` (``cuda``) is the
+    stand-in; the mode's ``waits`` count the update's alone."""
+    config = TrainConfig(**{**SMOKE, "task": "edge", "protocol": "2d", **overrides})
+    rollout = Trainer(config.with_overrides(rollout_device="cpu")).collect()
+    resolve = trainer_module.resolve_device
+    monkeypatch.setattr(
+        trainer_module,
+        "resolve_device",
+        lambda name: torch.device("meta") if name.startswith("cuda") else resolve(name),
+    )
+    with StandInDevice() as device:
+        trainer = Trainer(config.with_overrides(device="cuda"))
+        device.waits = 0
+        trainer.update(rollout)
+    return trainer, device
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"obs_norm": True},
+        {"task": "link", "protocol": "2dsp", "critic": "central"},
+        {"rollout_device": "cuda"},
+    ],
+    ids=["edge", "obs-norm", "central-critic", "acting-on-the-device"],
+)
+def test_the_update_creates_its_tensors_on_the_learners_device(monkeypatch, overrides):
+    """Without a GPU: every tensor the update combines with the device's is the device's
+    (a CPU one would fail here), and the networks stay there."""
+    trainer, _ = _update_on_stand_in(monkeypatch, **overrides)
+    assert {p.device.type for p in trainer.policy.parameters()} == {"meta"}
+    assert {p.device.type for p in trainer.value.parameters()} == {"meta"}
+    acting_device = "meta" if overrides.get("rollout_device") else "cpu"
+    assert {p.device.type for p in trainer.actor.parameters()} == {acting_device}
+
+
+def test_the_host_waits_for_the_device_a_fixed_number_of_times_per_update(monkeypatch):
+    """Not once per step, sample, minibatch or forward pass: about one wait per
+    conjugate-gradient iteration and line-search step, plus one per tensor that refreshes the
+    acting copy on the CPU."""
+    _, base = _update_on_stand_in(monkeypatch)
+    _, more = _update_on_stand_in(
+        monkeypatch, value_epochs=8, value_minibatch=100, episode_steps=80
+    )
+    assert more.waits == base.waits
+    trainer, on_device = _update_on_stand_in(monkeypatch, rollout_device="cuda")
+    refresh = len(trainer.policy.state_dict())
+    assert base.waits == on_device.waits + refresh
+    config = trainer.config
+    assert on_device.waits <= config.cg_iters + config.line_search_steps + 10
 
 
 @cuda

@@ -13,6 +13,8 @@ statistics held as buffers (identity by default) before the shared layers. `Cent
 the other departure: a value of the arena's global state instead of a robot's history.
 """
 
+import math
+
 import torch
 from torch import nn
 
@@ -55,7 +57,7 @@ class HistoryNet(nn.Module):
         self.input_mean.copy_(mean)
         self.input_std.copy_(std)
         self.input_clip.fill_(clip)
-        self.standardizing = bool(torch.isfinite(torch.tensor(clip)))
+        self.standardizing = math.isfinite(clip)
 
     @staticmethod
     def _sync_standardizing(module: "HistoryNet", incompatible_keys) -> None:
@@ -122,9 +124,16 @@ class HistoryPolicy(nn.Module):
         return self.net(histories)
 
     def trajectory_distribution(self, pairs: torch.Tensor) -> torch.distributions.Normal:
-        """`forward` for whole trajectories ``[T, B, D]`` (`HistoryNet.forward_trajectories`)."""
+        """`forward` for whole trajectories ``[T, B, D]`` (`HistoryNet.forward_trajectories`).
+
+        Unvalidated: the update builds it on every line-search step, and checking the
+        parameters (and every ``log_prob``'s sample) would make the host wait for the device
+        each time. A non-finite mean surfaces as a non-finite loss, which the line search
+        rejects, or as non-finite parameters, which the trainer reports.
+        """
         mean = self.net.forward_trajectories(pairs)
-        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+        scale = self.log_std.exp().expand_as(mean)
+        return torch.distributions.Normal(mean, scale, validate_args=False)
 
 
 class StandardizedValue(nn.Module):

@@ -7,8 +7,9 @@ a backtracking line search that accepts the first step improving the surrogate w
 within max_kl, and restores the old parameters when none does.
 
 Device-agnostic: everything runs where the batch and the networks are. Random subsets come from
-a CPU generator (the same draws on every device); the only values read back to the host are
-scalars that decide a branch (the conjugate-gradient residual, the line search's tests).
+a CPU generator (the same draws on every device). The host waits for the device a fixed number
+of times per update, whatever the batch: for the conjugate-gradient residual once per
+iteration, for the loss and KL once per line-search step, and for a few reported statistics.
 """
 
 import math
@@ -141,7 +142,6 @@ def trpo_step(
     params = [p for p in policy.parameters() if p.requires_grad]
     with torch.no_grad():
         old_dist = policy.trajectory_distribution(batch.pairs)
-        old_dist = torch.distributions.Normal(old_dist.loc, old_dist.scale)
         old_log_prob = log_prob(old_dist, batch.actions)
 
     def surrogate_and_kl() -> tuple[torch.Tensor, torch.Tensor]:
@@ -177,7 +177,7 @@ def trpo_step(
     with torch.no_grad():
         for k in range(line_search_steps):
             vector_to_parameters(old_params + backtrack**k * full_step, params)
-            new_loss, kl = (float(value) for value in surrogate_and_kl())
+            new_loss, kl = torch.stack(surrogate_and_kl()).tolist()  # one read-back
             if kl <= max_kl and new_loss > old_loss and math.isfinite(new_loss):
                 return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
         vector_to_parameters(old_params, params)
