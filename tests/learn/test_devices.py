@@ -209,17 +209,22 @@ class StandInDevice(TorchDispatchMode):
 CPU = torch.device("cpu")
 
 
-def _update_on_stand_in(monkeypatch, **overrides) -> tuple[Trainer, StandInDevice]:
-    """A CPU rollout, then one update by a trainer whose ``device`` (``cuda``) is the
-    stand-in; the mode's ``waits`` count the update's alone."""
-    config = TrainConfig(**{**SMOKE, "task": "edge", "protocol": "2d", **overrides})
-    rollout = Trainer(config.with_overrides(rollout_device="cpu")).collect()
+@pytest.fixture
+def stand_in_gpu(monkeypatch):
+    """The trainer resolves ``cuda`` to the stand-in device (``meta``, see `StandInDevice`)."""
     resolve = trainer_module.resolve_device
     monkeypatch.setattr(
         trainer_module,
         "resolve_device",
         lambda name: torch.device("meta") if name.startswith("cuda") else resolve(name),
     )
+
+
+def _update_on_stand_in(**overrides) -> tuple[Trainer, StandInDevice]:
+    """A CPU rollout, then one update by a trainer whose ``device`` (``cuda``) is the
+    stand-in; the mode's ``waits`` count the update's alone."""
+    config = TrainConfig(**{**SMOKE, "task": "edge", "protocol": "2d", **overrides})
+    rollout = Trainer(config.with_overrides(rollout_device="cpu")).collect()
     with StandInDevice() as device:
         trainer = Trainer(config.with_overrides(device="cuda"))
         device.waits = 0
@@ -237,30 +242,44 @@ def _update_on_stand_in(monkeypatch, **overrides) -> tuple[Trainer, StandInDevic
     ],
     ids=["edge", "obs-norm", "central-critic", "acting-on-the-device"],
 )
-def test_the_update_creates_its_tensors_on_the_learners_device(monkeypatch, overrides):
+@pytest.mark.usefixtures("stand_in_gpu")
+def test_the_update_creates_its_tensors_on_the_learners_device(overrides):
     """Without a GPU: every tensor the update combines with the device's is the device's
     (a CPU one would fail here), and the networks stay there."""
-    trainer, _ = _update_on_stand_in(monkeypatch, **overrides)
+    trainer, _ = _update_on_stand_in(**overrides)
     assert {p.device.type for p in trainer.policy.parameters()} == {"meta"}
     assert {p.device.type for p in trainer.value.parameters()} == {"meta"}
     acting_device = "meta" if overrides.get("rollout_device") else "cpu"
     assert {p.device.type for p in trainer.actor.parameters()} == {acting_device}
 
 
-def test_the_host_waits_for_the_device_a_fixed_number_of_times_per_update(monkeypatch):
+@pytest.mark.usefixtures("stand_in_gpu")
+def test_the_host_waits_for_the_device_a_fixed_number_of_times_per_update():
     """Not once per step, sample, minibatch or forward pass: about one wait per
     conjugate-gradient iteration and line-search step, plus one per tensor that refreshes the
     acting copy on the CPU."""
-    _, base = _update_on_stand_in(monkeypatch)
-    _, more = _update_on_stand_in(
-        monkeypatch, value_epochs=8, value_minibatch=100, episode_steps=80
-    )
+    _, base = _update_on_stand_in()
+    _, more = _update_on_stand_in(value_epochs=8, value_minibatch=100, episode_steps=80)
     assert more.waits == base.waits
-    trainer, on_device = _update_on_stand_in(monkeypatch, rollout_device="cuda")
+    trainer, on_device = _update_on_stand_in(rollout_device="cuda")
     refresh = len(trainer.policy.state_dict())
     assert base.waits == on_device.waits + refresh
     config = trainer.config
     assert on_device.waits <= config.cg_iters + config.line_search_steps + 10
+
+
+@pytest.mark.usefixtures("stand_in_gpu")
+def test_acting_on_the_device_waits_once_per_control_step():
+    """The mean actions come back once per step (and the std once per round of episodes);
+    the noise and the simulation stay on the CPU."""
+    config = TrainConfig(**SMOKE, device="cuda", rollout_device="cuda")
+    with StandInDevice() as device:
+        trainer = Trainer(config)
+        device.waits = 0
+        rollout = trainer.collect()
+    rounds = config.episodes_per_iter // config.n_envs
+    assert device.waits == rounds * (config.episode_steps + 1)
+    assert rollout.actions.shape == (config.episode_steps, config.n_envs, config.n_agents, 2)
 
 
 @cuda

@@ -19,13 +19,12 @@ def gae(
     Returns:
         advantages ``[T, ...]`` and returns ``advantages + values``.
     """
-    steps = rewards.shape[0]
-    advantages = torch.zeros_like(values)
+    next_values = torch.cat([values[1:], last_values.unsqueeze(0)])
+    deltas = rewards + gamma * next_values - values  # every step's TD error at once
+    # The recursion A_t = delta_t + gamma lam A_{t+1} stays a loop (exact, the same floats on
+    # every device), of two element-wise ops per step: on a GPU, two kernel launches.
+    advantages = torch.empty_like(values)
     running = torch.zeros_like(last_values)
-    next_value = last_values
-    for t in reversed(range(steps)):
-        delta = rewards[t] + gamma * next_value - values[t]
-        running = delta + gamma * lam * running
-        advantages[t] = running
-        next_value = values[t]
+    for t in reversed(range(rewards.shape[0])):
+        running = torch.add(deltas[t], gamma * lam * running, out=advantages[t])
     return advantages, advantages + values
