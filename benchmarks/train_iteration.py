@@ -7,9 +7,10 @@ inference) and update (TRPO step vs value fit), plus robot-steps/s during traini
 One thread per process (the default ``torch_threads=1``). ``--device`` places the learner (the
 update, value fit and GAE), ``--rollout-device`` the policy's inference during collection; the
 script also times one control step's inference on the CPU and, when there is one, on the GPU,
-for the batch the collection uses. ``--processes N`` runs N trainers at once (as N sweep
-workers sharing the machine and its GPU) and reports their total rate and what it means for
-the paper grid at the ``paper`` budget.
+for the batch the collection uses. It counts the operations one update dispatches: on a GPU
+each (views aside) is a kernel launch, which bounds how fast the update can be there.
+``--processes N`` runs N trainers at once (as N sweep workers sharing the machine and its GPU)
+and reports their total rate and what it means for the paper grid at the ``paper`` budget.
 """
 
 import argparse
@@ -20,12 +21,15 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import multiprocessing  # noqa: E402
 import time  # noqa: E402
+from collections import Counter  # noqa: E402
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from torch.utils._python_dispatch import TorchDispatchMode  # noqa: E402
 
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
+from swarmcomm.learn.advantages import gae  # noqa: E402
 from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
 
@@ -51,6 +55,72 @@ class Stopwatch:
                 self.totals[name] = self.totals.get(name, 0.0) + time.perf_counter() - start
 
         return timed
+
+
+class OpCounter(TorchDispatchMode):
+    """Counts, by the part running them, the operations torch dispatches that would launch a
+    kernel on a GPU: not views (metadata only), scalar reads (host waits, not launches) or the
+    profiler's markers."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.part = "other"
+        self.counts: Counter[str] = Counter()
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        launches = not func.is_view and func.namespace != "profiler"
+        if launches and func is not torch.ops.aten._local_scalar_dense.default:
+            self.counts[self.part] += 1
+        return func(*args, **(kwargs or {}))
+
+    def wrap(self, name: str, fn):
+        def counted(*args, **kwargs):
+            outer, self.part = self.part, name
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.part = outer
+
+        return counted
+
+
+def count_update_ops(config: TrainConfig) -> Counter[str]:
+    """Operations one update (after one warm-up iteration) dispatches on the learner's device,
+    with Adam as it runs on CUDA (one multi-tensor op per part of its step; per tensor is the
+    CPU's default), so that a CPU machine counts what a GPU would launch."""
+    trainer = Trainer(config)
+    trainer.iterate()
+    for group in trainer.optimizer.param_groups:
+        group["foreach"] = True
+    rollout = trainer.collect()
+    counter = OpCounter()
+    trainer_module.trpo_step = counter.wrap("trpo_step", trpo_step)
+    trainer_module.fit_value = counter.wrap("value_fit", fit_value)
+    trainer_module.gae = counter.wrap("gae", gae)
+    try:
+        with counter:
+            trainer.update(rollout)
+    finally:
+        trainer_module.trpo_step, trainer_module.fit_value, trainer_module.gae = (
+            trpo_step,
+            fit_value,
+            gae,
+        )
+    return counter.counts
+
+
+def report_ops(counts: Counter[str], device: torch.device) -> None:
+    total = sum(counts.values())
+    parts = ", ".join(
+        f"{label} {counts[key]:,}"
+        for key, label in (("trpo_step", "TRPO step"), ("value_fit", "value fit"), ("gae", "GAE"))
+    )
+    print(f"kernels one update launches on a GPU: {total:,} ({parts}, other {counts['other']:,})")
+    print(
+        f"  at 5-10 us of host time per launch, the update takes at least "
+        f"{total * 5e-6 * 1e3:.0f}-{total * 10e-6 * 1e3:.0f} ms on any GPU (counted on "
+        f"{device.type})"
+    )
 
 
 def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
@@ -155,6 +225,7 @@ def main() -> None:
         print(f"one control step's inference ({batch}) on {device.type}: {ms:.3f} ms")
     if args.processes == 1:
         report(config, measure(config, args.iterations))
+        report_ops(count_update_ops(config), learner)
         return
     results = measure_parallel(config, args.iterations, args.processes)
     rate = sum(r["robot_steps_per_s"] for r in results)
