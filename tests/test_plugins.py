@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from swarmcomm import plugins
 from swarmcomm.cli import main
+from swarmcomm.learn import TrainConfig
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep
 from swarmcomm.runs.sweep import cell_states, run_sweep
@@ -18,6 +20,20 @@ from swarmcomm.sim.scene import Scene
 from swarmcomm.tasks import TASKS, Metric, TaskBase, register_task
 
 EXAMPLE = Path(__file__).parent / "plugins" / "swarmcomm-rendezvous"
+
+
+def test_the_installed_entry_points_are_read_once_per_process(monkeypatch):
+    """Every configuration looks its task and protocol up. Reading the entry points scans
+    every installed distribution, and doing so on each lookup made loading the experiment
+    files (as the dashboard does on every page) take seconds."""
+    reads = []
+    read = plugins.entry_points
+    monkeypatch.setattr(plugins, "entry_points", lambda **kw: reads.append(kw) or read(**kw))
+    plugins._installed.cache_clear()
+    for seed in range(20):
+        TrainConfig(task="link", protocol="2dsp", seed=seed)
+    load_sweep("paper")
+    assert sorted(r["group"] for r in reads) == sorted(plugins.GROUPS)
 
 
 @pytest.fixture(scope="module")

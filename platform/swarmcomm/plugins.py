@@ -11,9 +11,11 @@ A package extends swarmcomm without editing it by declaring entry points in its
 An entry point names a module whose import registers (the `protocol` and `register_task`
 decorators), or an object: a `Protocol`, a task, or a task class (instantiated). `load_plugins` runs
 before every registry lookup, so each process that builds an environment (sweep and Ray workers,
-the dashboard, the CLI) sees the same tasks and protocols.
+the dashboard, the CLI) sees the same tasks and protocols. The installed entry points are read
+once per process: a package installed later is seen by processes started after it.
 """
 
+import functools
 import importlib
 import inspect
 import sys
@@ -31,7 +33,7 @@ class PluginError(RuntimeError):
 def load_plugins() -> None:
     """Import every installed plugin once per process (idempotent, re-entrant)."""
     for group in GROUPS:
-        for point in entry_points(group=group):
+        for point in _installed(group):
             if (group, point.name) in _loaded:
                 continue
             _loaded.add((group, point.name))  # before loading: a plugin may look names up
@@ -40,6 +42,14 @@ def load_plugins() -> None:
             except PluginError:
                 _loaded.discard((group, point.name))  # the next lookup says so again
                 raise
+
+
+@functools.cache
+def _installed(group: str) -> tuple[EntryPoint, ...]:
+    """The group's installed entry points. Reading them scans every installed distribution
+    (about 8 ms each time in an environment with MLflow, Ray and Streamlit), and every
+    configuration looks tasks and protocols up: so once per process."""
+    return tuple(entry_points(group=group))
 
 
 def _load(group: str, point: EntryPoint) -> object:
