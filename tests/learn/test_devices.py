@@ -282,6 +282,36 @@ def test_acting_on_the_device_waits_once_per_control_step():
     assert rollout.actions.shape == (config.episode_steps, config.n_envs, config.n_agents, 2)
 
 
+def _tensors(value) -> list[torch.Tensor]:
+    if isinstance(value, torch.Tensor):
+        return [value]
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, list | tuple):
+        return [t for v in value for t in _tensors(v)]
+    return []
+
+
+@pytest.mark.usefixtures("stand_in_gpu")
+def test_a_cpu_checkpoint_continues_on_the_device_and_saves_back_to_the_cpu():
+    """Resuming a CPU run on a GPU: weights, Adam's moments and the input statistics move to
+    the device; what the device run saves holds CPU tensors only."""
+    config = TrainConfig(**SMOKE, obs_norm=True, device="cpu")
+    on_cpu = Trainer(config)
+    on_cpu.iterate()
+    rollout = on_cpu.collect()
+    with StandInDevice():
+        on_device = Trainer(config.with_overrides(device="cuda"))
+        on_device.load_state_dict(on_cpu.state_dict())
+        on_device.update(rollout)
+        state = on_device.state_dict()
+    moments = _tensors(on_device.optimizer.state_dict()["state"])
+    assert moments and {t.device.type for t in moments if t.dim() > 0} == {"meta"}
+    assert on_device.input_moments.mean.is_meta
+    assert state["iteration"] == 1
+    assert {t.device.type for t in _tensors(state)} == {"cpu"}
+
+
 @cuda
 def test_training_on_cuda_keeps_the_trust_region_and_checkpoints_on_the_cpu():
     config = TrainConfig(**SMOKE, device="cuda")
