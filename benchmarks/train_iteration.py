@@ -19,6 +19,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
+import contextlib  # noqa: E402
 import multiprocessing  # noqa: E402
 import time  # noqa: E402
 from collections import Counter  # noqa: E402
@@ -34,6 +35,20 @@ from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E40
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
 
 PAPER_GRID_RUNS = 88  # 11 variants x 8 seeds (experiments/paper.toml)
+UPDATE_PARTS = {"trpo_step": trpo_step, "fit_value": fit_value, "gae": gae}  # the trainer's
+
+
+@contextlib.contextmanager
+def parts_wrapped(wrap, labels: dict[str, str]):
+    """While inside, the trainer calls ``wrap(label, fn)`` for each of its functions named in
+    ``labels`` (name -> label), e.g. a stopwatch's or an op counter's."""
+    try:
+        for name, label in labels.items():
+            setattr(trainer_module, name, wrap(label, UPDATE_PARTS[name]))
+        yield
+    finally:
+        for name in labels:
+            setattr(trainer_module, name, UPDATE_PARTS[name])
 
 
 class Stopwatch:
@@ -94,18 +109,9 @@ def count_update_ops(config: TrainConfig) -> Counter[str]:
         group["foreach"] = True
     rollout = trainer.collect()
     counter = OpCounter()
-    trainer_module.trpo_step = counter.wrap("trpo_step", trpo_step)
-    trainer_module.fit_value = counter.wrap("value_fit", fit_value)
-    trainer_module.gae = counter.wrap("gae", gae)
-    try:
-        with counter:
-            trainer.update(rollout)
-    finally:
-        trainer_module.trpo_step, trainer_module.fit_value, trainer_module.gae = (
-            trpo_step,
-            fit_value,
-            gae,
-        )
+    labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
+    with parts_wrapped(counter.wrap, labels), counter:
+        trainer.update(rollout)
     return counter.counts
 
 
@@ -131,11 +137,10 @@ def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
     env.step = watch.wrap("simulation", env.step)
     env.reset = watch.wrap("simulation", env.reset)
     trainer.actor.mean_action = watch.wrap("inference", trainer.actor.mean_action)
-    trainer_module.trpo_step = watch.wrap("trpo_step", trpo_step)
-    trainer_module.fit_value = watch.wrap("value_fit", fit_value)
-    trainer.iterate()  # warm-up (and CUDA's first kernels)
-    watch.totals.clear()
-    rows = [trainer.iterate() for _ in range(iterations)]
+    with parts_wrapped(watch.wrap, {"trpo_step": "trpo_step", "fit_value": "value_fit"}):
+        trainer.iterate()  # warm-up (and CUDA's first kernels)
+        watch.totals.clear()
+        rows = [trainer.iterate() for _ in range(iterations)]
     parts = {k: v / iterations for k, v in watch.totals.items()}
     return {
         "collection": float(np.mean([r["time_collect_s"] for r in rows])),

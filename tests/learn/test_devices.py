@@ -8,6 +8,7 @@ import sys
 import pytest
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils._pytree import tree_leaves
 from torch.utils.weak import WeakIdKeyDictionary
 
 import swarmcomm.learn.trainer as trainer_module
@@ -162,6 +163,7 @@ def test_ray_cells_with_a_share_of_a_gpu_fit_the_cluster_and_train(store, monkey
 
 
 aten = torch.ops.aten
+CPU = torch.device("cpu")
 _COMPARISONS = {
     aten.lt.Scalar: operator.lt,
     aten.le.Scalar: operator.le,
@@ -204,9 +206,6 @@ class StandInDevice(TorchDispatchMode):
         if on_device and func in _COMPARISONS:
             self._truths[out] = _COMPARISONS[func](1.0, args[1])
         return out
-
-
-CPU = torch.device("cpu")
 
 
 @pytest.fixture
@@ -282,16 +281,6 @@ def test_acting_on_the_device_waits_once_per_control_step():
     assert rollout.actions.shape == (config.episode_steps, config.n_envs, config.n_agents, 2)
 
 
-def _tensors(value) -> list[torch.Tensor]:
-    if isinstance(value, torch.Tensor):
-        return [value]
-    if isinstance(value, dict):
-        value = list(value.values())
-    if isinstance(value, list | tuple):
-        return [t for v in value for t in _tensors(v)]
-    return []
-
-
 @pytest.mark.usefixtures("stand_in_gpu")
 def test_a_cpu_checkpoint_continues_on_the_device_and_saves_back_to_the_cpu():
     """Resuming a CPU run on a GPU: weights, Adam's moments and the input statistics move to
@@ -305,11 +294,12 @@ def test_a_cpu_checkpoint_continues_on_the_device_and_saves_back_to_the_cpu():
         on_device.load_state_dict(on_cpu.state_dict())
         on_device.update(rollout)
         state = on_device.state_dict()
-    moments = _tensors(on_device.optimizer.state_dict()["state"])
+    moments = tree_leaves(on_device.optimizer.state_dict()["state"])  # every leaf a tensor
     assert moments and {t.device.type for t in moments if t.dim() > 0} == {"meta"}
     assert on_device.input_moments.mean.is_meta
     assert state["iteration"] == 1
-    assert {t.device.type for t in _tensors(state)} == {"cpu"}
+    tensors = [leaf for leaf in tree_leaves(state) if isinstance(leaf, torch.Tensor)]
+    assert {t.device.type for t in tensors} == {"cpu"}
 
 
 @cuda
