@@ -18,13 +18,16 @@ from swarmcomm.analysis import (
     HistoryCache,
     final_performance,
     final_values,
+    has_runs,
     learning_curves,
     metric_histories,
     paper_claims,
     sweep_runs,
 )
 from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, save_panels
+from swarmcomm.runs.archive import ArchiveError, archive_files, import_archive
 from swarmcomm.runs.invocations import recorded_invocations
+from swarmcomm.runs.paths import reference_dir
 from swarmcomm.runs.registry import (
     ExperimentError,
     Sweep,
@@ -459,6 +462,31 @@ def page_export(uri: str) -> None:
     )
 
 
+def offer_reference(uri: str) -> None:
+    """On an empty store, say how to load the committed reference results, with a button."""
+    if has_runs(client(uri)):
+        return
+    reference = reference_dir()
+    try:
+        runs, _ = archive_files(reference)
+    except ArchiveError:
+        return  # no reference archive next to this checkout
+    st.info(
+        f"This store holds no runs yet. The {len(runs)} runs behind REPRODUCTION.md are "
+        f"archived in `{reference}`: load them with `platform import {reference}`, or here."
+    )
+    if st.button("Import the reference results", key="import_reference"):
+        with st.spinner(f"importing {len(runs)} runs ..."):
+            try:
+                report = import_archive(client(uri), reference)
+            except ArchiveError as error:
+                st.error(str(error))
+                return
+        st.cache_data.clear()
+        st.success(f"imported {len(report.runs)} runs")
+        st.rerun()
+
+
 def main() -> None:
     st.set_page_config(page_title="swarmcomm", layout="wide")
     st.sidebar.title("swarmcomm")
@@ -468,6 +496,7 @@ def main() -> None:
     )
     uri = tracking_uri()
     st.sidebar.caption(f"store: {client(uri).tracking_uri}")
+    offer_reference(uri)
     {
         "Sweeps": page_sweeps,
         "Learning curves": page_curves,

@@ -3,6 +3,8 @@ import os
 import numpy as np
 import pytest
 
+from helpers import store_with
+
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 
@@ -18,3 +20,9 @@ def store(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path / "experiments"))
     (tmp_path / "experiments").mkdir()
     return tmp_path
+
+
+@pytest.fixture(scope="session")
+def filled_store(tmp_path_factory):
+    """A results store filled by a real smoke sweep (4 cells, 2 workers), for the session."""
+    return store_with(tmp_path_factory, "store")

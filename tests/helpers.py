@@ -5,8 +5,13 @@ import socket
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 from mlflow.tracking import MlflowClient
+
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.registry import load_sweep
+from swarmcomm.runs.sweep import run_sweep
 
 
 def random_swarm(rng: np.random.Generator, n_envs: int = 6, n_agents: int = 12, size: float = 0.6):
@@ -94,3 +99,17 @@ def floyd_reference(positions, points, radius):
 def client_for(store: Path) -> MlflowClient:
     """A client on the sqlite store of a `store` fixture's folder."""
     return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
+
+
+def store_with(tmp_path_factory, name: str, **flags):
+    """A fresh results store filled by a real smoke sweep (2 workers) run with ``flags``."""
+    root = tmp_path_factory.mktemp(name)
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
+    executor = LocalExecutor(2)
+    try:
+        run_sweep(load_sweep("smoke", **flags), executor)
+    finally:
+        executor.shutdown()
+    mp.undo()
+    return root

@@ -2,9 +2,12 @@
 
 import re
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import pytest
 from mlflow.tracking import MlflowClient
 from PIL import Image
 
@@ -71,8 +74,26 @@ def table_rows(report: str, name: str) -> list[list[str]]:
     return [[cell.strip() for cell in line.strip("|").split("|")] for line in lines]
 
 
-def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+@dataclass
+class Reproduced:
+    """A tiny `platform reproduce` run: its folder, report, figures, arguments, first report."""
+
+    root: Path
+    report: Path
+    figures: Path
+    args: list[str]
+    text: str
+
+    def use(self, monkeypatch) -> None:
+        """Point the store and the experiments folder at this run's (for a test's duration)."""
+        monkeypatch.setenv("SWARMCOMM_RESULTS", str(self.root / "results"))
+        monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(self.root / "experiments"))
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory) -> Reproduced:
+    """The smoke-budget grid (2 seeds) with three supplements, reproduced once per module."""
+    tmp_path = tmp_path_factory.mktemp("reproduce")
     experiments = shutil.copytree(EXPERIMENTS, tmp_path / "experiments")
     (experiments / "tiny-link.toml").write_text(TINY_LINK)
     (experiments / "tiny-ablation.toml").write_text(TINY_ABLATION)
@@ -80,15 +101,28 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     panel.mkdir()
     (panel / "link-obs.toml").write_text(TINY_PANEL_PART)
     (panel / "tiny-panel.toml").write_text('include = ["link-obs"]\n')
-    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
     args += ["--figures", str(figures), "--supplement", "tiny-link"]
     args += ["--supplement", "tiny-ablation", "--supplement", str(panel / "tiny-panel.toml")]
-    assert main(args) == 0
+    result = Reproduced(tmp_path, report, figures, args, "")
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        result.use(monkeypatch)
+        assert main(args) == 0
+    result.text = report.read_text()
+    return result
 
+
+def test_reproduce_runs_the_grid_and_writes_the_report(reproduced, monkeypatch):
+    reproduced.use(monkeypatch)
+    tmp_path, report, figures, args = (
+        reproduced.root,
+        reproduced.report,
+        reproduced.figures,
+        reproduced.args,
+    )
     text = report.read_text()
     for panel, variants in PANELS.items():
         rows = table_rows(text, f"final-{panel}")
@@ -152,6 +186,49 @@ def test_reproduce_runs_the_grid_and_writes_the_report(tmp_path, monkeypatch, ca
     assert len(evaluated) == 3 * 2  # edge 2d, link 2d, link 2dsp; two seeds each
     for run in evaluated:
         assert len(client.get_metric_history(run.info.run_id, "eval_return_mean_n3")) == 1
+
+
+BLOCK = re.compile(r"<!-- BEGIN generated: (\S+) -->\n(.*?)<!-- END generated: \1 -->", re.S)
+
+
+def generated_blocks(text: str) -> dict[str, str]:
+    """Every generated block by name, less the setup block's "written" timestamp."""
+    return {
+        name: re.sub(r"^- written .*$", "", body, flags=re.M) for name, body in BLOCK.findall(text)
+    }
+
+
+def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
+    reproduced, tmp_path, monkeypatch
+):
+    """Archive the report's sweeps, import them into an empty store, regenerate: same report."""
+    reproduced.use(monkeypatch)
+    archive = tmp_path / "reference"
+    sweeps = ["paper", "tiny-link", "tiny-ablation", "tiny-panel"]
+    assert main(["archive", *sweeps, "--out", str(archive)]) == 0
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "fresh-clone"))
+    assert main(["import", str(archive)]) == 0
+    expected = generated_blocks(reproduced.text)
+    assert len(expected) == 12 and all(body.strip() for body in expected.values())
+    report = tmp_path / "REPRODUCTION.md"
+    report.write_text(replace_blocks(reproduced.text, dict.fromkeys(expected, "")))
+    figures = tmp_path / "figures"
+    args = list(reproduced.args)
+    args[args.index("--report") + 1] = str(report)
+    args[args.index("--figures") + 1] = str(figures)
+    client = MlflowClient(f"sqlite:///{tmp_path / 'fresh-clone' / 'mlflow.db'}")
+    cells = client.get_experiment_by_name("sweeps").experiment_id
+    before = {r.info.run_id for r in client.search_runs([cells], "tags.kind = 'cell'")}
+    assert main([*args, "--no-train"]) == 0
+    assert generated_blocks(report.read_text()) == expected
+    for table in ("paper-final.csv", "paper-curves.csv"):  # the same but for the runs' new ids
+        ours, theirs = (pd.read_csv(f / table) for f in (figures, reproduced.figures))
+        pd.testing.assert_frame_equal(
+            ours.drop(columns="run_id", errors="ignore"),
+            theirs.drop(columns="run_id", errors="ignore"),
+        )
+    after = {r.info.run_id for r in client.search_runs([cells], "tags.kind = 'cell'")}
+    assert after == before  # nothing trained, every evaluation read back
 
 
 def test_an_empty_store_leaves_the_committed_report_and_figures_alone(tmp_path, monkeypatch):

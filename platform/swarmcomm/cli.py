@@ -40,6 +40,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     name = f"{env.config.task}-{env.config.protocol}-seed{args.seed}"
     if args.checkpoint:
         name = f"{Path(args.checkpoint).stem}-seed{args.seed}"
+    if args.run:
+        name = f"{args.run[:8]}-seed{args.seed}"
     out = args.out or results_dir() / f"demo-{name}.gif"
     path = write_gif(frames, Path(out), fps=args.fps)
     print(f"return over {args.steps} steps ({driver}): {total:.1f}")
@@ -49,12 +51,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def demo_setup(args: argparse.Namespace):
     """The demo's arena, its controller and the controller's name in words."""
-    if args.checkpoint:
+    if args.checkpoint and args.run:
+        raise ValueError("give --checkpoint PATH or --run RUN_ID, not both")
+    if args.checkpoint or args.run:
         import torch
 
+        from swarmcomm.learn import load_policy
         from swarmcomm.runs.policies import load_policy_file
+        from swarmcomm.runs.tracking import load_checkpoint, open_store
 
-        config, policy = load_policy_file(Path(args.checkpoint))
+        if args.run:
+            state = load_checkpoint(open_store(args.tracking_uri), args.run)
+            config, policy = load_policy(state)
+            source = f"run {args.run}"
+        else:
+            config, policy = load_policy_file(Path(args.checkpoint))
+            source = Path(args.checkpoint).name
         env_config = config.env_config(n_envs=1, n_agents=args.agents, seed=args.seed)
         # The last frame of one episode shows its end, not the next episode's placement.
         env = SwarmEnv(env_config, auto_reset=args.steps > env_config.episode_steps)
@@ -63,7 +75,7 @@ def demo_setup(args: argparse.Namespace):
             with torch.no_grad():
                 return policy.mean_action(torch.from_numpy(obs)).numpy()
 
-        return env, mean_action, f"the policy's mean actions, {Path(args.checkpoint).name}"
+        return env, mean_action, f"the policy's mean actions, {source}"
     env = make_env(
         args.task,
         args.protocol or default_protocol(args.task),
@@ -289,6 +301,43 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if counts["failed"] == 0 else 1
 
 
+def cmd_archive(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.archive import archive_runs, archive_sweeps
+    from swarmcomm.runs.tracking import open_store
+
+    if not args.sweeps and not args.run:
+        raise ValueError("name at least one sweep or give --run RUN_ID")
+    client = open_store(args.tracking_uri)
+    out = Path(args.out)
+    report = archive_runs(client, args.run, out, log=print)
+    if args.sweeps:
+        found = archive_sweeps(
+            client, args.sweeps, out, args.experiment, args.seeds, args.budget, log=print
+        )
+        report.written += found.written
+        report.kept += found.kept
+        report.unfinished += found.unfinished
+    runs = sum(1 for name in report.written if name.endswith(".zip"))
+    print(
+        f"archived {runs} runs to {out} ({len(report.kept)} were there already, "
+        f"{len(report.unfinished)} cells not finished)"
+    )
+    return 0
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.archive import import_archive
+    from swarmcomm.runs.tracking import open_store
+
+    client = open_store(args.tracking_uri)
+    report = import_archive(client, Path(args.source), log=print)
+    print(
+        f"imported {len(report.runs)} runs and {len(report.invocations)} sweep invocations "
+        f"from {args.source} ({len(report.present)} runs were in the store already)"
+    )
+    return 0
+
+
 def make_sweep_display(total: int | None = None):
     """A live progress bar on a terminal; plain progress lines otherwise (a log, nohup, CI)."""
     return SweepBar(total) if sys.stdout.isatty() else SweepLog()
@@ -381,15 +430,19 @@ def cmd_status(args: argparse.Namespace) -> int:
     for cell in cells:
         st = states[cell.key]
         ret = "" if st.latest_return is None else f"{st.latest_return:10.1f}"
+        origin = f"  (imported from {st.imported_from})" if st.imported_from else ""
         print(
             f"{cell.sweep:14s} {cell.variant:10s} {cell.seed:4d}  {st.status:9s} "
-            f"{st.iterations:5d} {ret:>10s}  {st.run_id or ''}"
+            f"{st.iterations:5d} {ret:>10s}  {st.run_id or ''}{origin}"
         )
     counts = {
         s: sum(1 for c in cells if states[c.key].status == s)
         for s in ("finished", "running", "failed", "dead", "pending")
     }
     print("  ".join(f"{k} {v}" for k, v in counts.items()))
+    archived = sum(1 for c in cells if states[c.key].imported_from)
+    if archived:
+        print(f"{archived} of the finished runs came from an archive (platform import)")
     failed = [c for c in cells if states[c.key].status in ("failed", "dead")]
     for cell in failed:
         why = states[cell.key].reason or "no reason recorded"
@@ -627,6 +680,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument(
         "--checkpoint", metavar="PATH", help="a policy file: drive the robots with its mean actions"
     )
+    demo.add_argument("--run", metavar="RUN_ID", help="a run's final policy, read from the store")
+    demo.add_argument("--tracking-uri", help="with --run (default: results/mlflow.db)")
     demo.add_argument(
         "--controller",
         choices=controllers,
@@ -742,6 +797,23 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=int, default=10)
     evaluate.add_argument("--seed", type=int, default=12345, help="placements of the episodes")
     evaluate.add_argument("--tracking-uri")
+
+    archive = sub.add_parser(
+        "archive", help="write finished runs as portable files, one per run key"
+    )
+    archive.add_argument("sweeps", nargs="*", metavar="SWEEP", help="every finished cell of these")
+    archive.add_argument("--run", action="append", default=[], metavar="RUN_ID", help="repeatable")
+    archive.add_argument("--out", required=True, help="archive folder, e.g. results/reference")
+    archive.add_argument("--seeds", type=int, help="only the invocations with these seeds")
+    archive.add_argument("--budget", choices=["smoke", "quick", "paper"])
+    archive.add_argument("--tracking-uri")
+    archive.add_argument("--experiment", default="sweeps")
+    archive.set_defaults(func=cmd_archive)
+
+    importing = sub.add_parser("import", help="recreate archived runs in the store (idempotent)")
+    importing.add_argument("source", metavar="DIR", help="an archive folder (or one run file)")
+    importing.add_argument("--tracking-uri")
+    importing.set_defaults(func=cmd_import)
 
     export_pol = sub.add_parser(
         "export-policy", help="write a run's final policy to a small file (+ a JSON description)"

@@ -111,3 +111,24 @@ def test_compare_and_claims():
     )
     missing = check_claims(finals[finals.variant != "2d"])
     assert {c.verdict for c in missing if "2d" in c.statement} == {"inconclusive"}
+
+
+def close_to_2d(ratio: float) -> str:
+    """The verdict on "1d is close to 2d" when every 1d seed ends at ``ratio`` x its 2d seed."""
+    two = 1000.0 + np.array([-2.0, -1.0, 0.0, 1.0, 2.0, 3.0, -3.0, 0.5])
+    finals = pd.DataFrame(
+        [
+            {"part": "edge-obs", "variant": v, "seed": s, "run_id": f"{v}{s}", "value": x}
+            for v, values in (("2d", two), ("1d", ratio * two))
+            for s, x in enumerate(values)
+        ]
+    )
+    [claim] = [c for c in check_claims(finals) if c.statement == "1d is close to 2d"]
+    return claim.verdict
+
+
+def test_close_to_means_within_ten_percent():
+    """The equivalence margin is 10 % of the reference: 8 % below passes and 12 % below fails,
+    so widening the margin to 15 % or narrowing it to 5 % flips one of these verdicts."""
+    assert close_to_2d(0.92) == "supported"
+    assert close_to_2d(0.88) == "not supported"

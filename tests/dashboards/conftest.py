@@ -1,28 +1,6 @@
 import pytest
 
-from swarmcomm.runs.executors import LocalExecutor
-from swarmcomm.runs.registry import load_sweep
-from swarmcomm.runs.sweep import run_sweep
-
-
-def store_with(tmp_path_factory, name: str, **flags):
-    """A fresh results store filled by a real smoke sweep (2 workers) run with ``flags``."""
-    root = tmp_path_factory.mktemp(name)
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
-    executor = LocalExecutor(2)
-    try:
-        run_sweep(load_sweep("smoke", **flags), executor)
-    finally:
-        executor.shutdown()
-    mp.undo()
-    return root
-
-
-@pytest.fixture(scope="session")
-def filled_store(tmp_path_factory):
-    """A results store filled by a real smoke sweep (4 cells, 2 workers)."""
-    return store_with(tmp_path_factory, "store")
+from helpers import store_with
 
 
 @pytest.fixture(scope="session")

@@ -1,7 +1,13 @@
 """Analysis: sweep runs and curves from MLflow into pandas, statistics, the paper's claims."""
 
 from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims, paper_claims
-from swarmcomm.analysis.load import HistoryCache, curve_metrics, metric_histories, sweep_runs
+from swarmcomm.analysis.load import (
+    HistoryCache,
+    curve_metrics,
+    has_runs,
+    metric_histories,
+    sweep_runs,
+)
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
     compare,
@@ -22,6 +28,7 @@ __all__ = [
     "final_performance",
     "final_trend",
     "final_values",
+    "has_runs",
     "iqm",
     "learning_curves",
     "HistoryCache",

@@ -64,6 +64,14 @@ def sweep_runs(
     return pd.DataFrame(rows, columns=RUN_COLUMNS)
 
 
+def has_runs(client: MlflowClient, experiment: str = SWEEP_EXPERIMENT) -> bool:
+    """Does the store hold any sweep cell's run?"""
+    exp = client.get_experiment_by_name(experiment)
+    if exp is None:
+        return False
+    return bool(client.search_runs([exp.experiment_id], "tags.kind = 'cell'", max_results=1))
+
+
 def metric_histories(
     client: MlflowClient, run_ids: list[str], metrics: tuple[str, ...] | None = None
 ) -> pd.DataFrame:

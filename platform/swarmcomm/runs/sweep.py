@@ -38,6 +38,7 @@ SWEEP_EXPERIMENT = "sweeps"
 HEARTBEAT_TAG = "heartbeat"
 HOST_TAG, PID_TAG = "worker_host", "worker_pid"
 REASON_TAG = "failure_reason"
+IMPORTED_FROM_TAG = "imported_from"  # set on a run recreated from an archive (`runs.archive`)
 NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
 STALE_AFTER_S = 120.0  # a RUNNING run without a heartbeat for this long has lost its worker
 POLL_S = 2.0
@@ -54,6 +55,7 @@ class CellState:
     latest_return: float | None = None
     reason: str | None = None  # why its run failed, when it did
     never_started: bool = False  # its latest run only records a failure before training
+    imported_from: str | None = None  # the archive its run was imported from, if it was
 
 
 def cell_states(
@@ -101,6 +103,7 @@ def _state(runs: list[Run], now: float) -> CellState:
         latest_return=run.data.metrics.get("return_mean"),
         reason=run.data.tags.get(REASON_TAG) if status != "finished" else None,
         never_started=run.data.tags.get(NEVER_STARTED_TAG) == "true",
+        imported_from=run.data.tags.get(IMPORTED_FROM_TAG),
     )
 
 

@@ -57,6 +57,11 @@ def resume(
     """
     client = open_store(tracking_uri)
     state = load_checkpoint(client, run_id)
+    if "value" not in state:
+        raise ValueError(
+            f"run {run_id} holds its final policy only (imported from an archive), not the "
+            "value network and optimizer state that training needs: it cannot be resumed"
+        )
     config = TrainConfig.from_dict(state["config"]).with_overrides(
         iterations=iterations, device=device, rollout_device=rollout_device
     )

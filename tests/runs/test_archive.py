@@ -1,0 +1,252 @@
+"""`platform archive` / `platform import`: finished runs as files, recreated in another store.
+
+Real smoke sweeps in real sqlite stores; the imported runs are checked against the originals
+point by point, and then used as a user would: by a sweep, `status`, `evaluate` and `demo`.
+"""
+
+import json
+import shutil
+import zipfile
+from pathlib import Path
+
+import pytest
+import torch
+from mlflow.tracking import MlflowClient
+
+from helpers import client_for
+from swarmcomm.cli import main
+from swarmcomm.learn import load_policy
+from swarmcomm.runs.archive import FORMAT, RUNS, SWEEPS, archive_sweeps, import_archive
+from swarmcomm.runs.executors import LocalExecutor
+from swarmcomm.runs.invocations import recorded_invocations
+from swarmcomm.runs.registry import load_sweep, unique_cells
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT, cell_states, run_sweep
+from swarmcomm.runs.tracking import load_checkpoint
+
+
+def cell_runs(client: MlflowClient) -> dict[str, object]:
+    """Run key -> the finished cell run of that key."""
+    exp = client.get_experiment_by_name(SWEEP_EXPERIMENT)
+    runs = client.search_runs([exp.experiment_id], "tags.kind = 'cell'", max_results=1000)
+    return {r.data.tags["run_key"]: r for r in runs if r.info.status == "FINISHED"}
+
+
+def histories(client: MlflowClient, run) -> dict[str, list[tuple[int, float, int]]]:
+    return {
+        name: sorted((m.step, m.value, m.timestamp) for m in client.get_metric_history(run, name))
+        for name in client.get_run(run).data.metrics
+    }
+
+
+def mkdir(path: Path) -> Path:
+    path.mkdir(exist_ok=True)
+    return path
+
+
+def snapshot(client: MlflowClient) -> list:
+    """Everything a user could see change in a store: every run (deleted ones too), its status,
+    params, tags, metric histories and artifact names."""
+    rows = []
+    for exp in client.search_experiments():
+        runs = client.search_runs([exp.experiment_id], run_view_type=3, max_results=1000)
+        for run in runs:
+            run_id = run.info.run_id
+            artifacts = sorted(a.path for a in client.list_artifacts(run_id))
+            rows.append(
+                (
+                    exp.name,
+                    run_id,
+                    run.info.status,
+                    run.info.lifecycle_stage,
+                    sorted(run.data.params.items()),
+                    sorted(run.data.tags.items()),
+                    sorted(histories(client, run_id).items()),
+                    artifacts,
+                )
+            )
+    return sorted(rows)
+
+
+@pytest.fixture(scope="module")
+def archived(filled_store, tmp_path_factory) -> Path:
+    """The smoke sweep of the shared store, archived with `platform archive smoke`."""
+    out = tmp_path_factory.mktemp("archive") / "reference"
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    try:
+        assert main(["archive", "smoke", "--out", str(out)]) == 0
+    finally:
+        mp.undo()
+    return out
+
+
+def test_an_archive_holds_one_file_per_run_key_and_the_sweep(filled_store, archived):
+    source = cell_runs(client_for(filled_store))
+    files = sorted(p.stem for p in (archived / RUNS).iterdir())
+    assert files == sorted(source)  # every finished cell, named by its run key
+    assert [p.name.split("-")[0] for p in (archived / SWEEPS).iterdir()] == ["smoke"]
+    with zipfile.ZipFile(next((archived / RUNS).iterdir())) as archive:
+        names = set(archive.namelist())
+        assert json.loads(archive.read("run.json"))["format"] == FORMAT
+    assert {"run.json", "metrics.json", "artifacts/config.json", "artifacts/curve.csv"} <= names
+    assert "artifacts/checkpoints/last.pt" in names
+    assert not any("iter_" in name for name in names)  # the final policy only
+
+
+def test_import_recreates_every_run_point_by_point(filled_store, archived, store):
+    source, target = client_for(filled_store), client_for(store)
+    assert main(["import", str(archived)]) == 0
+    originals, copies = cell_runs(source), cell_runs(target)
+    assert sorted(copies) == sorted(originals)
+    for key, original in originals.items():
+        copy = copies[key]
+        assert copy.info.run_id != original.info.run_id
+        assert copy.info.status == "FINISHED"
+        assert (copy.info.start_time, copy.info.end_time) == (
+            original.info.start_time,
+            original.info.end_time,
+        )
+        assert copy.data.params == original.data.params
+        tags = dict(copy.data.tags)
+        assert tags.pop("imported_from") == str(archived)
+        assert tags.pop("source_run_id") == original.info.run_id
+        assert tags.pop("mlflow.parentRunId") != original.data.tags["mlflow.parentRunId"]
+        expected = {k: v for k, v in original.data.tags.items() if k != "mlflow.parentRunId"}
+        assert tags == expected
+        assert histories(target, copy.info.run_id) == histories(source, original.info.run_id)
+        for name in ("config.json", "curve.csv"):
+            ours = target.download_artifacts(copy.info.run_id, name, str(mkdir(store / "a")))
+            theirs = source.download_artifacts(original.info.run_id, name, str(mkdir(store / "b")))
+            assert Path(ours).read_bytes() == Path(theirs).read_bytes()
+        _, ours = load_policy(load_checkpoint(target, copy.info.run_id))
+        _, theirs = load_policy(load_checkpoint(source, original.info.run_id))
+        for a, b in zip(ours.state_dict().values(), theirs.state_dict().values(), strict=True):
+            assert torch.equal(a, b)
+    # The sweep that trained them is recorded too, so the dashboard and status show it as run.
+    [invocation] = recorded_invocations(target, SWEEP_EXPERIMENT, "smoke")
+    assert {c.key for c in invocation.sweep.cells} == set(originals)
+    for copy in copies.values():
+        assert copy.data.tags["mlflow.parentRunId"] == invocation.run_id
+
+
+def test_importing_twice_changes_nothing(archived, store):
+    client = client_for(store)
+    assert main(["import", str(archived)]) == 0
+    before = snapshot(client)
+    assert main(["import", str(archived)]) == 0
+    assert snapshot(client) == before
+
+
+def test_an_archive_grows_by_adding_files_and_never_rewrites_one(filled_store, archived, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(archived, out)
+    files = sorted((out / RUNS).iterdir())
+    files[0].write_bytes(files[0].read_bytes())  # same bytes, a new mtime to watch
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    removed = files[1].read_bytes()
+    files[1].unlink()
+    report = archive_sweeps(client_for(filled_store), ["smoke"], out)
+    assert report.written == [f"{RUNS}/{files[1].name}"]
+    assert files[1].read_bytes() == removed  # the same run gives the same bytes
+    for path, stamp in stamps.items():
+        if path != files[1]:
+            assert path.stat().st_mtime_ns == stamp
+
+
+def bad_archive(archived: Path, tmp_path: Path, how: str) -> tuple[Path, Path]:
+    """A copy of the archive with one file made bad in the way named; (folder, bad file)."""
+    out = tmp_path / f"bad-{how}"
+    shutil.copytree(archived, out)
+    path = sorted((out / RUNS).iterdir())[-1]
+    if how == "truncated":
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    else:
+        with zipfile.ZipFile(path) as archive:
+            members = {name: archive.read(name) for name in archive.namelist()}
+        run = json.loads(members["run.json"])
+        if how == "newer format":
+            run["format"] = FORMAT + 1
+        else:  # the same run key with other params
+            run["params"]["max_kl"] = "0.5"
+        members["run.json"] = json.dumps(run).encode()
+        with zipfile.ZipFile(path, "w") as archive:
+            for name, content in members.items():
+                archive.writestr(name, content)
+    return out, path
+
+
+@pytest.mark.parametrize("how", ["newer format", "truncated", "other params"])
+def test_a_bad_archive_gets_a_one_line_error_and_changes_nothing(
+    archived, store, tmp_path, capsys, how
+):
+    client = client_for(store)
+    # The store already holds part of the archive, so a conflict has something to conflict with.
+    first = sorted((archived / RUNS).iterdir())
+    assert main(["import", str(first[-1])]) == 0
+    before = snapshot(client)
+    capsys.readouterr()
+    bad, path = bad_archive(archived, tmp_path, how)
+    if how == "other params":  # the file the store holds, edited
+        path = bad / RUNS / first[-1].name
+    assert main(["import", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err, err
+    expected = {
+        "newer format": "newer swarmcomm",
+        "truncated": "truncated",
+        "other params": "other params (max_kl",
+    }
+    assert expected[how] in err
+    assert snapshot(client) == before
+
+
+def test_a_sweep_continues_on_another_store_where_the_archive_stopped(
+    filled_store, store, tmp_path, capsys, monkeypatch
+):
+    """Half a sweep archived on one machine, imported on another: only the rest trains."""
+    monkeypatch.delenv("SWARMCOMM_EXPERIMENTS")  # the repository's smoke sweep
+    source = client_for(filled_store)
+    keys = sorted(cell_runs(source))
+    out = tmp_path / "half"
+    runs = [cell_runs(source)[key].info.run_id for key in keys[:2]]
+    monkey = pytest.MonkeyPatch()
+    monkey.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    try:
+        assert main(["archive", "--out", str(out), "--run", runs[0], "--run", runs[1]]) == 0
+    finally:
+        monkey.undo()
+    target = client_for(store)
+    import_archive(target, out)
+    imported = {key: run.info.run_id for key, run in cell_runs(target).items()}
+    executor = LocalExecutor(2)
+    try:
+        counts = run_sweep(load_sweep("smoke"), executor)
+    finally:
+        executor.shutdown()
+    assert counts["finished"] == 4
+    after = cell_runs(target)
+    assert {key: after[key].info.run_id for key in imported} == imported  # not trained again
+    exp = target.get_experiment_by_name(SWEEP_EXPERIMENT)
+    cells = target.search_runs([exp.experiment_id], "tags.kind = 'cell'")
+    assert len(cells) == 4  # two imported, two trained
+    capsys.readouterr()
+    assert main(["status", "smoke"]) == 0
+    status = capsys.readouterr().out
+    assert status.count(f"(imported from {out})") == 2
+    assert "2 of the finished runs came from an archive" in status
+    states = cell_states(target, SWEEP_EXPERIMENT, unique_cells(load_sweep("smoke")))
+    assert sorted(s.imported_from is not None for s in states.values()) == [0, 0, 1, 1]
+
+
+def test_an_imported_run_is_evaluated_and_watched_but_not_resumed(archived, store, capsys):
+    client = client_for(store)
+    import_archive(client, archived)
+    run_id = next(iter(cell_runs(client).values())).info.run_id
+    assert main(["evaluate", run_id, "--agents", "3", "--episodes", "1"]) == 0
+    assert "eval_return_mean_n3" in client.get_run(run_id).data.metrics
+    gif = store / "replay.gif"
+    assert main(["demo", "--run", run_id, "--steps", "10", "--out", str(gif)]) == 0
+    assert gif.stat().st_size > 0
+    capsys.readouterr()
+    assert main(["train", "--resume", run_id]) == 2
+    assert "final policy only" in capsys.readouterr().err
