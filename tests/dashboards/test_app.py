@@ -196,3 +196,25 @@ def test_pages_offer_live_refresh_only_while_cells_run(filled_store, monkeypatch
             assert not at.exception
     finally:
         client.set_terminated(run_id, "FINISHED")
+
+
+def test_an_empty_store_offers_the_reference_results_and_imports_them(
+    filled_store, tmp_path, monkeypatch
+):
+    from helpers import client_for
+    from swarmcomm.runs.archive import archive_sweeps
+
+    reference = tmp_path / "reference"
+    archive_sweeps(client_for(filled_store), ["smoke"], reference)
+    monkeypatch.setenv("SWARMCOMM_REFERENCE", str(reference))
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    at = open_page("Sweeps", None)
+    [offer] = [i.value for i in at.info if "platform import" in i.value]
+    assert f"The 4 runs behind REPRODUCTION.md are archived in `{reference}`" in offer
+    assert f"`platform import {reference}`" in offer
+    at.button(key="import_reference").click().run()
+    assert not at.exception, [e.message for e in at.exception]
+    table = at.dataframe[0].value.set_index("sweep")
+    [label] = [s for s in table.index if s.startswith("smoke ·")]
+    assert table.loc[label, "finished"] == 4  # recorded as run, every cell finished
+    assert not any("platform import" in i.value for i in at.info)  # the offer is gone
