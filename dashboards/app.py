@@ -331,6 +331,9 @@ def page_run(uri: str) -> None:
     if "device" in run.data.tags:  # where it trained (its latest start or resume)
         rollout = run.data.tags.get("rollout_device", "?")
         left.caption(f"trained on {run.data.tags['device']}, acting on {rollout}")
+    if source := run.data.tags.get("imported_from"):
+        original = run.data.tags.get("source_run_id", "?")
+        left.caption(f"imported from the archive {source} (run {original} where it trained)")
     left.dataframe(
         pd.DataFrame(sorted(run.data.params.items()), columns=["param", "value"]),
         hide_index=True,
@@ -468,7 +471,7 @@ def offer_reference(uri: str) -> None:
         return
     reference = reference_dir()
     try:
-        runs, _ = archive_files(reference)
+        runs = archive_files(reference).runs
     except ArchiveError:
         return  # no reference archive next to this checkout
     st.info(

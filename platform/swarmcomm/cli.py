@@ -312,15 +312,24 @@ def cmd_archive(args: argparse.Namespace) -> int:
     report = archive_runs(client, args.run, out, log=print)
     if args.sweeps:
         found = archive_sweeps(
-            client, args.sweeps, out, args.experiment, args.seeds, args.budget, log=print
+            client,
+            args.sweeps,
+            out,
+            args.experiment,
+            args.seeds,
+            args.budget,
+            log=print,
+            unfinished=args.unfinished,
         )
         report.written += found.written
         report.kept += found.kept
         report.unfinished += found.unfinished
+        report.snapshots += found.snapshots
     runs = sum(1 for name in report.written if name.endswith(".zip"))
     print(
         f"archived {runs} runs to {out} ({len(report.kept)} were there already, "
-        f"{len(report.unfinished)} cells not finished)"
+        f"{len(report.unfinished)} cells not finished"
+        + (f", {len(report.snapshots)} unfinished snapshots written)" if args.unfinished else ")")
     )
     return 0
 
@@ -331,9 +340,10 @@ def cmd_import(args: argparse.Namespace) -> int:
 
     client = open_store(args.tracking_uri)
     report = import_archive(client, Path(args.source), log=print)
+    resumable = f", {len(report.resumable)} unfinished cells to resume" if report.resumable else ""
     print(
         f"imported {len(report.runs)} runs and {len(report.invocations)} sweep invocations "
-        f"from {args.source} ({len(report.present)} runs were in the store already)"
+        f"from {args.source} ({len(report.present)} runs were in the store already{resumable})"
     )
     return 0
 
@@ -804,6 +814,12 @@ def build_parser() -> argparse.ArgumentParser:
     archive.add_argument("sweeps", nargs="*", metavar="SWEEP", help="every finished cell of these")
     archive.add_argument("--run", action="append", default=[], metavar="RUN_ID", help="repeatable")
     archive.add_argument("--out", required=True, help="archive folder, e.g. results/reference")
+    archive.add_argument(
+        "--unfinished",
+        action="store_true",
+        help="also snapshot the sweeps' unfinished cells (unfinished/RUN_KEY.zip, their last "
+        "checkpoint), so that a sweep on another machine resumes them",
+    )
     archive.add_argument("--seeds", type=int, help="only the invocations with these seeds")
     archive.add_argument("--budget", choices=["smoke", "quick", "paper"])
     archive.add_argument("--tracking-uri")

@@ -218,3 +218,10 @@ def test_an_empty_store_offers_the_reference_results_and_imports_them(
     [label] = [s for s in table.index if s.startswith("smoke ·")]
     assert table.loc[label, "finished"] == 4  # recorded as run, every cell finished
     assert not any("platform import" in i.value for i in at.info)  # the offer is gone
+    # The imported runs are runs like any other: their page and an episode of their policy.
+    run = open_page("Run")
+    captions = [c.value for c in run.caption]
+    assert any(c.startswith(f"imported from the archive {reference} (run ") for c in captions)
+    replay = open_page("Replay")
+    assert replay.get("imgs") or replay.get("image")
+    assert replay.selectbox[2].options == ["last.pt"]  # the final policy, all an archive keeps

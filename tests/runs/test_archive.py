@@ -141,18 +141,34 @@ def test_importing_twice_changes_nothing(archived, store):
     before = snapshot(client)
     assert main(["import", str(archived)]) == 0
     assert snapshot(client) == before
+    # Archiving the imported runs again (a sweep continued here) finds each one archived.
+    lines = []
+    report = archive_sweeps(client, ["smoke"], archived, log=lines.append)
+    assert (report.written, len(report.kept), lines) == ([], 4, [])
 
 
 def test_an_archive_grows_by_adding_files_and_never_rewrites_one(filled_store, archived, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(archived, out)
     files = sorted((out / RUNS).iterdir())
-    files[0].write_bytes(files[0].read_bytes())  # same bytes, a new mtime to watch
+    with zipfile.ZipFile(files[0]) as archive:  # as if another machine trained this cell
+        members = {name: archive.read(name) for name in archive.namelist()}
+    run = json.loads(members["run.json"])
+    members["run.json"] = json.dumps({**run, "source_run_id": "elsewhere"}).encode()
+    with zipfile.ZipFile(files[0], "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
     removed = files[1].read_bytes()
     files[1].unlink()
-    report = archive_sweeps(client_for(filled_store), ["smoke"], out)
+    lines = []
+    report = archive_sweeps(client_for(filled_store), ["smoke"], out, log=lines.append)
     assert report.written == [f"{RUNS}/{files[1].name}"]
+    kept = [line for line in lines if line.startswith("  kept")]
+    assert kept == [
+        f"  kept {RUNS}/{files[0].name}: it holds run elsewhere, not the store's run "
+        f"{run['source_run_id']} of the same cell (an archive never rewrites a file)"
+    ]
     assert files[1].read_bytes() == removed  # the same run gives the same bytes
     for path, stamp in stamps.items():
         if path != files[1]:
@@ -297,3 +313,81 @@ def test_import_into_a_tracking_server(archived, tmp_path, capsys):
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=SHUTDOWN_S)
+
+
+CARRY = """
+budget = "smoke"
+seeds = 1
+[overrides]
+iterations = 4
+checkpoint_every = 2
+[grid]
+task = ["edge"]
+protocol = ["sensor"]
+history = [2]
+"""
+
+
+def test_an_unfinished_cell_continues_on_another_store(tmp_path, monkeypatch, capsys):
+    """A cell cut off at iteration 3 (checkpoint at 2) is snapshot with `--unfinished`; on a new
+    store the sweep resumes it from that checkpoint and ends where a straight training ends."""
+    from swarmcomm.runs import train as runs_train
+    from swarmcomm.runs.invocations import record_invocation
+    from swarmcomm.runs.sweep import CellJob, cell_tags
+    from swarmcomm.runs.train import StopTraining
+
+    experiment_file = tmp_path / "carry.toml"
+    experiment_file.write_text(CARRY)
+    sweep = load_sweep(str(experiment_file))
+    [cell] = unique_cells(sweep)
+    stores = {name: tmp_path / name for name in ("first", "second", "straight")}
+
+    def use(name: str) -> MlflowClient:
+        monkeypatch.setenv("SWARMCOMM_RESULTS", str(stores[name]))
+        return open_store_at(stores[name])
+
+    client = use("first")
+    parent = record_invocation(client, SWEEP_EXPERIMENT, sweep)
+    job = CellJob(
+        cell.config.to_dict(), cell.key, cell.sweep, cell.variant, "", "", parent, None, 1
+    )
+
+    def session_ends(iteration: int, total: int, metrics: dict) -> None:
+        if iteration == 3:
+            raise StopTraining("the machine went away")
+
+    with pytest.raises(StopTraining):
+        runs_train.train(
+            cell.config, None, SWEEP_EXPERIMENT, progress=session_ends, tags=cell_tags(job)
+        )
+    archive = tmp_path / "archive"
+    assert main(["archive", str(experiment_file), "--out", str(archive), "--unfinished"]) == 0
+    assert [p.name for p in (archive / "unfinished").iterdir()] == [f"{cell.key}.zip"]
+    assert not list((archive / RUNS).iterdir())
+
+    client = use("second")
+    assert main(["import", str(archive)]) == 0
+    assert "1 unfinished cells to resume" in capsys.readouterr().out
+    executor = LocalExecutor(1)
+    try:
+        assert run_sweep(sweep, executor)["finished"] == 1
+    finally:
+        executor.shutdown()
+    [run] = cell_runs(client).values()
+    assert run.data.tags["resumed_from_iteration"] == "2"
+    resumed = histories(client, run.info.run_id)["return_mean"]
+
+    use("straight")
+    straight_id = runs_train.train(cell.config, None, SWEEP_EXPERIMENT)
+    straight = histories(open_store_at(stores["straight"]), straight_id)["return_mean"]
+    assert [(step, value) for step, value, _ in resumed] == [(s, v) for s, v, _ in straight]
+
+    # Archived again from where it finished: the finished run replaces the snapshot.
+    use("second")
+    assert main(["archive", str(experiment_file), "--out", str(archive), "--unfinished"]) == 0
+    assert [p.name for p in (archive / RUNS).iterdir()] == [f"{cell.key}.zip"]
+    assert not list((archive / "unfinished").iterdir())
+
+
+def open_store_at(results: Path) -> MlflowClient:
+    return MlflowClient(f"sqlite:///{results / 'mlflow.db'}")

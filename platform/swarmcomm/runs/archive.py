@@ -4,6 +4,7 @@ An archive is a folder::
 
     runs/RUN_KEY.zip                 one finished run per file, named by its run key
     sweeps/NAME-INVOCATION.json      the sweep invocations those runs were trained under
+    unfinished/RUN_KEY.zip           optional: cells part-way through, with their last checkpoint
 
 A run file is a zip archive (deflate) of
 
@@ -17,11 +18,17 @@ A run file is a zip archive (deflate) of
   (config, iteration, env_steps and the policy's parameters: what evaluating, exporting and
   replaying a run read; the value network and optimizer state stay where the run trained).
 
-An archive grows by adding files; a file already there is never rewritten. Importing creates
-each run as a FINISHED run with the same run key, params, tags (plus ``imported_from`` and
-``source_run_id``), histories, times and artifacts, and each invocation as a sweep run, unless
-the store holds it already: importing twice changes nothing. Every file is read and checked
-against the store before anything is written, so a bad archive changes nothing.
+An unfinished file is the same record of a cell that has not finished, holding its whole last
+checkpoint (value network, optimizer and random states too) instead of the policy alone:
+imported, it is a KILLED run that the next sweep resumes from that checkpoint, so a cell cut off
+when a machine goes away continues on another. It is rewritten as the cell progresses and
+removed once the cell's finished run is archived.
+
+An archive grows by adding files; a file in ``runs/`` or ``sweeps/`` is never rewritten.
+Importing creates each run as a FINISHED run with the same run key, params, tags (plus
+``imported_from`` and ``source_run_id``), histories, times and artifacts, and each invocation as
+a sweep run, unless the store holds it already: importing twice changes nothing. Every file is
+read and checked against the store before anything is written, so a bad archive changes nothing.
 
 Built on MLflow's public client API only (``log_batch``, ``log_artifacts``), so any store works:
 the local sqlite default, a tracking server, PostgreSQL behind one.
@@ -38,6 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mlflow.entities import Metric, Param
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.invocations import RECORD, recorded_invocations
@@ -46,12 +54,14 @@ from swarmcomm.runs.sweep import IMPORTED_FROM_TAG, SWEEP_EXPERIMENT, cell_state
 from swarmcomm.runs.tracking import CHECKPOINT_DIR, LAST_CHECKPOINT, experiment_id, load_checkpoint
 
 FORMAT = 1  # the newest format this version writes and reads
-RUNS, SWEEPS = "runs", "sweeps"
+RUNS, SWEEPS, UNFINISHED = "runs", "sweeps", "unfinished"
+ARCHIVE_LAYOUT = ((RUNS, "*.zip"), (SWEEPS, "*.json"), (UNFINISHED, "*.zip"))
 IMPORTED_FROM, SOURCE_RUN_ID = IMPORTED_FROM_TAG, "source_run_id"
 # Tags that only mean something in the store that wrote them.
 STORE_TAGS = ("mlflow.parentRunId",)
 POLICY_KEYS = ("config", "iteration", "env_steps", "policy")
 FINAL_POLICY = f"{CHECKPOINT_DIR}/{LAST_CHECKPOINT}"  # where a run's final policy is read from
+CHECKPOINT_ITERATION_TAG = "archived_checkpoint_iteration"  # an unfinished snapshot's checkpoint
 METRICS_PER_BATCH, PARAMS_PER_BATCH, TAGS_PER_BATCH = 1000, 100, 100
 FIXED_TIME = (1980, 1, 1, 0, 0, 0)  # zip entry times: the same run gives the same bytes
 
@@ -101,11 +111,13 @@ class ArchiveReport:
     written: list[str] = field(default_factory=list)  # files added, relative to the archive
     kept: list[str] = field(default_factory=list)  # runs whose file was there already
     unfinished: list[str] = field(default_factory=list)  # cells without a finished run
+    snapshots: list[str] = field(default_factory=list)  # unfinished files (re)written
 
 
 @dataclass
 class ImportReport:
     runs: list[str] = field(default_factory=list)  # run keys created
+    resumable: list[str] = field(default_factory=list)  # unfinished cells created (KILLED)
     present: list[str] = field(default_factory=list)  # run keys the store held already
     invocations: list[str] = field(default_factory=list)  # invocations created
 
@@ -121,9 +133,11 @@ def archive_sweeps(
     seeds: int | None = None,
     budget: str | None = None,
     log: Callable[[str], None] = lambda line: None,
+    unfinished: bool = False,
 ) -> ArchiveReport:
     """Archive every finished cell of every recorded invocation of the named sweeps (those with
-    ``seeds`` / ``budget`` when given; the experiment file's cells when none is recorded)."""
+    ``seeds`` / ``budget`` when given; the experiment file's cells when none is recorded), and
+    with ``unfinished`` a snapshot of every other cell that has a checkpoint."""
     report = ArchiveReport()
     cells: dict[str, Cell] = {}
     invocation_runs = []
@@ -139,13 +153,18 @@ def archive_sweeps(
         for sweep in sweeps:
             cells.update((cell.key, cell) for cell in unique_cells(sweep))
     states = cell_states(client, experiment, list(cells.values()))
-    finished = []
+    finished, started = [], []
     for key, cell in cells.items():
         if states[key].status == "finished":
             finished.append(states[key].run_id)
-        else:
-            report.unfinished.append(f"{cell.sweep}/{cell.variant} seed {cell.seed}")
+            continue
+        report.unfinished.append(f"{cell.sweep}/{cell.variant} seed {cell.seed}")
+        if states[key].run_id and not states[key].never_started:
+            started.append(states[key].run_id)
     _archive(client, finished, invocation_runs, Path(out), report, log)
+    if unfinished:
+        for run_id in started:
+            _snapshot(client, run_id, Path(out), report, log)
     return report
 
 
@@ -179,8 +198,15 @@ def _archive(
         if parent := run.data.tags.get("mlflow.parentRunId"):
             parents.add(parent)
         path = out / RUNS / f"{key}.zip"
+        (out / UNFINISHED / path.name).unlink(missing_ok=True)  # superseded by the finished run
         if path.exists():
             report.kept.append(key)
+            archived = _archived_source(path)
+            if archived not in (None, run.data.tags.get(SOURCE_RUN_ID, run_id)):
+                log(
+                    f"  kept {RUNS}/{path.name}: it holds run {archived}, not the store's run "
+                    f"{run_id} of the same cell (an archive never rewrites a file)"
+                )
             continue
         write_run_file(read_run(client, run_id), path)
         report.written.append(f"{RUNS}/{path.name}")
@@ -197,10 +223,48 @@ def _archive(
             log(f"  + {SWEEPS}/{path.name}")
 
 
-def read_run(client: MlflowClient, run_id: str) -> RunRecord:
-    """The record of a finished run: everything but its checkpoints, and its final policy."""
+def _snapshot(
+    client: MlflowClient, run_id: str, out: Path, report: ArchiveReport, log: Callable[[str], None]
+) -> None:
+    """Write (or refresh) ``unfinished/RUN_KEY.zip`` for a cell's unfinished run; nothing for
+    a run without a checkpoint yet."""
+    try:
+        record = read_run(client, run_id, training_state=True)
+    except ValueError:  # no checkpoint: nothing to continue from
+        return
+    path = out / UNFINISHED / f"{record.key}.zip"
+    iteration = _checkpoint_iteration(record)
+    if path.exists():
+        old = read_run_file(path, finished=False)
+        if (old.source_run_id, _checkpoint_iteration(old)) == (record.source_run_id, iteration):
+            return  # no further checkpoint since the last snapshot
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_run_file(record, path)
+    report.snapshots.append(f"{UNFINISHED}/{path.name}")
+    log(f"  ~ {UNFINISHED}/{path.name}  {record.run_name} (checkpoint at iteration {iteration})")
+
+
+def _checkpoint_iteration(record: "RunRecord") -> int:
+    return int(record.tags.get(CHECKPOINT_ITERATION_TAG, "0"))
+
+
+def _archived_source(path: Path) -> str | None:
+    """The source run id recorded in a run file, or None when it cannot be read."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return json.loads(archive.read("run.json")).get("source_run_id")
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+        return None
+
+
+def read_run(client: MlflowClient, run_id: str, training_state: bool = False) -> RunRecord:
+    """The record of a run: everything but its checkpoints, and its final policy (with
+    ``training_state``: its whole last checkpoint, to continue training from)."""
     run = client.get_run(run_id)
     tags = {k: v for k, v in run.data.tags.items() if k not in STORE_TAGS}
+    state = load_checkpoint(client, run_id)  # ValueError when it has none
+    if training_state:
+        tags[CHECKPOINT_ITERATION_TAG] = str(int(state["iteration"]))
     metrics = {}
     for name in sorted(run.data.metrics):
         history = sorted(
@@ -212,11 +276,8 @@ def read_run(client: MlflowClient, run_id: str) -> RunRecord:
             "timestamp": [m.timestamp for m in history],
         }
     artifacts = _download_artifacts(client, run_id)
-    artifacts[f"{CHECKPOINT_DIR}/{LAST_CHECKPOINT}"] = _policy_bytes(
-        load_checkpoint(client, run_id)
-    )
-    parent = run.data.tags.get("mlflow.parentRunId")
-    parent_invocation = client.get_run(parent).data.tags.get("invocation") if parent else None
+    artifacts[FINAL_POLICY] = _state_bytes(state if training_state else _policy_only(state))
+    parent_invocation = _invocation_of(client, run.data.tags.get("mlflow.parentRunId"))
     experiment = client.get_experiment(run.info.experiment_id).name
     return RunRecord(
         key=run.data.tags["run_key"],
@@ -232,6 +293,16 @@ def read_run(client: MlflowClient, run_id: str) -> RunRecord:
         metrics=metrics,
         artifacts=artifacts,
     )
+
+
+def _invocation_of(client: MlflowClient, parent: str | None) -> str | None:
+    """The invocation id of a cell's parent sweep run (None without one, or when it is gone)."""
+    if not parent:
+        return None
+    try:
+        return client.get_run(parent).data.tags.get("invocation")
+    except MlflowException:
+        return None
 
 
 def _download_artifacts(client: MlflowClient, run_id: str) -> dict[str, bytes]:
@@ -250,12 +321,16 @@ def _download_artifacts(client: MlflowClient, run_id: str) -> dict[str, bytes]:
     return found
 
 
-def _policy_bytes(state: dict) -> bytes:
-    """The final policy of a checkpoint (a policy file's content), as ``torch.save`` bytes."""
+def _policy_only(state: dict) -> dict:
+    """The final policy of a checkpoint: a policy file's content."""
+    return {k: state[k] for k in POLICY_KEYS}
+
+
+def _state_bytes(state: dict) -> bytes:
     import torch
 
     buffer = io.BytesIO()
-    torch.save({k: state[k] for k in POLICY_KEYS}, buffer)
+    torch.save(state, buffer)
     return buffer.getvalue()
 
 
@@ -344,8 +419,9 @@ def _write_atomically(path: Path, content: bytes) -> None:
 # --- reading an archive ---------------------------------------------------------------------
 
 
-def read_run_file(path: Path) -> RunRecord:
-    """The record in a run file; `ArchiveError` naming the file when it cannot be used."""
+def read_run_file(path: Path, finished: bool = True) -> RunRecord:
+    """The record in a run file (a finished run's, or with ``finished=False`` an unfinished
+    snapshot's); `ArchiveError` naming the file when it cannot be used."""
     try:
         with zipfile.ZipFile(path) as archive:
             damaged = archive.testzip()
@@ -388,8 +464,10 @@ def read_run_file(path: Path) -> RunRecord:
         raise ArchiveError(f"{path}: malformed record ({type(error).__name__}: {error})") from None
     if path.stem != record.key:
         raise ArchiveError(f"{path}: named after run key {path.stem} but holds {record.key}")
-    if record.status != "FINISHED":
-        raise ArchiveError(f"{path}: holds a {record.status} run; an archive holds finished ones")
+    if finished and record.status != "FINISHED":
+        raise ArchiveError(f"{path}: holds a {record.status} run; {RUNS}/ holds finished ones")
+    if not finished and CHECKPOINT_ITERATION_TAG not in record.tags:
+        raise ArchiveError(f"{path}: not an unfinished snapshot (no checkpoint iteration)")
     if FINAL_POLICY not in artifacts:
         raise ArchiveError(f"{path}: holds no final policy ({FINAL_POLICY})")
     return record
@@ -436,18 +514,26 @@ def _check_format(path: Path, data: dict) -> None:
         )
 
 
-def archive_files(source: Path) -> tuple[list[Path], list[Path]]:
-    """The run files and sweep files of an archive folder (or a single run file)."""
+@dataclass(frozen=True)
+class ArchiveFiles:
+    runs: list[Path]  # finished runs
+    sweeps: list[Path]  # sweep invocations
+    unfinished: list[Path]  # snapshots of unfinished cells
+
+
+def archive_files(source: Path) -> ArchiveFiles:
+    """The files of an archive folder (or a single finished run's file)."""
     source = Path(source)
     if source.is_file():
-        return [source], []
+        return ArchiveFiles([source], [], [])
     if not source.is_dir():
         raise ArchiveError(f"{source}: no such archive folder")
-    runs = sorted((source / RUNS).glob("*.zip"))
-    sweeps = sorted((source / SWEEPS).glob("*.json"))
-    if not runs and not sweeps:
+    files = ArchiveFiles(
+        *(sorted((source / name).glob(pattern)) for name, pattern in ARCHIVE_LAYOUT)
+    )
+    if not (files.runs or files.sweeps or files.unfinished):
         raise ArchiveError(f"{source}: no archived runs (expected {RUNS}/*.zip)")
-    return runs, sweeps
+    return files
 
 
 # --- importing ------------------------------------------------------------------------------
@@ -459,53 +545,71 @@ def import_archive(
     """Recreate the archive's runs and invocations in the store behind ``client``.
 
     Every file is read and checked first; a bad file or a run key the store holds with other
-    params raises `ArchiveError` before anything is written.
+    params raises `ArchiveError` before anything is written. An unfinished snapshot is imported
+    only for a cell the store has not finished nor taken as far.
     """
-    run_files, sweep_files = archive_files(Path(source))
-    runs = [(path, read_run_file(path)) for path in run_files]
-    invocations = [read_invocation_file(path) for path in sweep_files]
-    label = str(source)
+    files = archive_files(Path(source))
+    runs = [(path, read_run_file(path)) for path in files.runs]
+    snapshots = [(path, read_run_file(path, finished=False)) for path in files.unfinished]
+    invocations = [read_invocation_file(path) for path in files.sweeps]
     report = ImportReport()
-    existing = _finished_by_key(client, {record.experiment for _, record in runs})
-    todo = []
-    for path, record in runs:
-        found = existing.get((record.experiment, record.key))
-        if found is None:
-            todo.append(record)
-            continue
-        if dict(found.data.params) != record.params:
-            raise ArchiveError(
-                f"{path}: run key {record.key} is in the store already (run {found.info.run_id}) "
-                f"with other params ({_first_difference(record.params, dict(found.data.params))})"
-            )
-        report.present.append(record.key)
+    existing = _runs_by_key(client, {record.experiment for _, record in runs + snapshots})
+    archived = {(record.experiment, record.key) for _, record in runs}
+    todo, resumable = [], []
+    for path, record in runs + snapshots:
+        found = existing.get((record.experiment, record.key), [])
+        for run in found:  # (a run that failed before training has no params to compare)
+            if run.data.params and dict(run.data.params) != record.params:
+                difference = _first_difference(record.params, dict(run.data.params))
+                raise ArchiveError(
+                    f"{path}: run key {record.key} is in the store already (run "
+                    f"{run.info.run_id}) with other params ({difference})"
+                )
+        if record.status == "FINISHED":
+            finished = any(run.info.status == "FINISHED" for run in found)
+            (report.present if finished else report.runs).append(record.key)
+            if not finished:
+                todo.append(record)
+        elif (record.experiment, record.key) not in archived and not _taken_as_far(found, record):
+            resumable.append(record)
     parents = _ensure_invocations(client, invocations, report, log)
+    label = str(source)
     for record in todo:
         _create_run(client, record, parents.get(record.parent_invocation), label)
-        report.runs.append(record.key)
         log(f"  + {record.key}  {record.run_name}")
+    for record in resumable:
+        parent = parents.get(record.parent_invocation)
+        _create_run(client, record, parent, label, status="KILLED", tags={"attempts": "0"})
+        report.resumable.append(record.key)
+        log(
+            f"  ~ {record.key}  {record.run_name} (to resume from iteration "
+            f"{_checkpoint_iteration(record)})"
+        )
     return report
 
 
-def _finished_by_key(client: MlflowClient, experiments: set[str]) -> dict[tuple[str, str], object]:
-    """(experiment, run key) -> the finished run of that key, for the given experiments."""
-    found = {}
+def _taken_as_far(runs: list, record: RunRecord) -> bool:
+    """Has the store finished this cell, or trained a run of it at least as far?"""
+    return any(
+        run.info.status == "FINISHED"
+        or int(run.data.tags.get("iteration", "0")) >= _checkpoint_iteration(record)
+        for run in runs
+    )
+
+
+def _runs_by_key(client: MlflowClient, experiments: set[str]) -> dict[tuple[str, str], list]:
+    """(experiment, run key) -> every run of that key, for the given experiments."""
+    found: dict[tuple[str, str], list] = {}
     for name in experiments:
         exp = client.get_experiment_by_name(name)
         if exp is None:
             continue
         token = None
         while True:
-            page = client.search_runs(
-                [exp.experiment_id],
-                "attributes.status = 'FINISHED'",
-                max_results=1000,
-                page_token=token,
-            )
+            page = client.search_runs([exp.experiment_id], max_results=1000, page_token=token)
             for run in page:
-                key = run.data.tags.get("run_key")
-                if key:
-                    found.setdefault((name, key), run)
+                if key := run.data.tags.get("run_key"):
+                    found.setdefault((name, key), []).append(run)
             token = page.token
             if not token:
                 break
@@ -554,9 +658,22 @@ def _ensure_invocations(
     return parents
 
 
-def _create_run(client: MlflowClient, record: RunRecord, parent: str | None, label: str) -> str:
-    """A FINISHED run holding everything in ``record``; nothing is left of it on failure."""
-    tags = {**record.tags, IMPORTED_FROM: label, SOURCE_RUN_ID: record.source_run_id}
+def _create_run(
+    client: MlflowClient,
+    record: RunRecord,
+    parent: str | None,
+    label: str,
+    status: str = "FINISHED",
+    tags: dict[str, str] | None = None,
+) -> str:
+    """A run holding everything in ``record``, ended with ``status``; nothing is left of it on
+    failure. ``tags`` are set over the record's."""
+    tags = {
+        **record.tags,
+        IMPORTED_FROM: label,
+        SOURCE_RUN_ID: record.source_run_id,
+        **(tags or {}),
+    }
     if parent:
         tags["mlflow.parentRunId"] = parent
     exp_id = experiment_id(client, record.experiment)
@@ -583,7 +700,7 @@ def _create_run(client: MlflowClient, record: RunRecord, parent: str | None, lab
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
             client.log_artifacts(run_id, tmp)
-        client.set_terminated(run_id, "FINISHED", end_time=record.end_time)
+        client.set_terminated(run_id, status, end_time=record.end_time)
     except BaseException:
         client.delete_run(run_id)
         raise
