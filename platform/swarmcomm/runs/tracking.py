@@ -4,12 +4,16 @@ Default store: an sqlite database ``results/mlflow.db`` with artifacts under
 ``results/artifacts/``; any other tracking URI (e.g. an MLflow server) works the same.
 """
 
+import contextlib
 import csv
+import fcntl
 import json
 import os
+import sqlite3
 import subprocess
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from mlflow.entities import Metric, Param, RunTag
@@ -31,14 +35,20 @@ def default_tracking_uri() -> str:
 
 
 def open_store(tracking_uri: str | None = None) -> MlflowClient:
-    """A client on the tracking store; the local sqlite store is created when missing."""
+    """A client on the tracking store; the local sqlite store is created when missing.
+
+    Any number of processes may open a new sqlite store at once: they take turns (`store_lock`),
+    so one creates its schema and the others find it made.
+    """
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     # Reading a small record or checkpoint needs no progress bar on stderr.
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     uri = tracking_uri or default_tracking_uri()
     if uri.startswith("sqlite:///"):
-        path = uri.removeprefix("sqlite:///").split("?")[0]
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        path = Path(uri.removeprefix("sqlite:///").split("?")[0])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with store_lock(path):
+            return _open_sqlite(uri, path)
     try:
         return MlflowClient(tracking_uri=uri)
     except MlflowException as error:  # e.g. an unknown scheme: a user's typo, not a crash
@@ -46,6 +56,43 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
         if "unsupported URI" in reason:
             reason = "unsupported scheme (use sqlite:///PATH, http(s)://HOST:PORT or postgresql://)"
         raise ValueError(f"tracking URI {uri!r} cannot be used: {reason}") from None
+
+
+@contextlib.contextmanager
+def store_lock(db: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``DB.lock`` next to the sqlite file ``db``.
+
+    MLflow creates (migrates) a store's schema when it first opens a fresh file; two processes
+    doing so at once leave it half-made. Opening under this lock makes creation one at a time.
+    """
+    with db.with_name(f"{db.name}.lock").open("a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)  # released when the file closes
+        yield
+
+
+def _open_sqlite(uri: str, db: Path) -> MlflowClient:
+    """A client on the sqlite store ``db`` (held under `store_lock`); a store whose schema an
+    earlier race left half-made gets a one-line error that says how to repair it."""
+    try:
+        return MlflowClient(tracking_uri=uri)
+    except Exception as error:  # noqa: BLE001 - SQLAlchemy's and alembic's errors, from the schema
+        reason = f"{type(error).__name__}: {str(error).strip().splitlines()[0][:200]}"
+    if _recorded_runs(db) == 0:  # MLflow makes a schema only in a new file: nothing is lost
+        repair = f"it holds no runs: move it aside (mv {db} {db}.broken) and run the command again"
+    else:
+        repair = f"back it up, then run `mlflow db upgrade sqlite:///{db}`"
+    raise ValueError(f"the MLflow store {db} cannot be opened ({reason}); {repair}")
+
+
+def _recorded_runs(db: Path) -> int | None:
+    """How many runs the sqlite file holds (0 without a runs table); None when unreadable."""
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as connection:
+            return connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    except sqlite3.OperationalError as error:
+        return 0 if "no such table" in str(error) else None
+    except sqlite3.Error:
+        return None
 
 
 # MLflow 3's browser opens an experiment on the view its kind names; ours are model training.
