@@ -450,7 +450,9 @@ def cmd_status(args: argparse.Namespace) -> int:
         for s in ("finished", "running", "failed", "dead", "pending")
     }
     print("  ".join(f"{k} {v}" for k, v in counts.items()))
-    archived = sum(1 for c in cells if states[c.key].imported_from)
+    archived = sum(
+        1 for c in cells if states[c.key].imported_from and states[c.key].status == "finished"
+    )
     if archived:
         print(f"{archived} of the finished runs came from an archive (platform import)")
     failed = [c for c in cells if states[c.key].status in ("failed", "dead")]

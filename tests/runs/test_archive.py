@@ -368,6 +368,10 @@ def test_an_unfinished_cell_continues_on_another_store(tmp_path, monkeypatch, ca
     client = use("second")
     assert main(["import", str(archive)]) == 0
     assert "1 unfinished cells to resume" in capsys.readouterr().out
+    assert main(["status", str(experiment_file)]) == 0
+    status = capsys.readouterr().out
+    assert "unfinished where it trained (checkpoint at iteration 2)" in status
+    assert "came from an archive" not in status  # none of the finished runs did
     executor = LocalExecutor(1)
     try:
         assert run_sweep(sweep, executor)["finished"] == 1

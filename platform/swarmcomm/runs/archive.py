@@ -50,7 +50,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.invocations import RECORD, recorded_invocations
 from swarmcomm.runs.registry import Cell, load_sweep, sweep_name, unique_cells
-from swarmcomm.runs.sweep import IMPORTED_FROM_TAG, SWEEP_EXPERIMENT, cell_states
+from swarmcomm.runs.sweep import IMPORTED_FROM_TAG, REASON_TAG, SWEEP_EXPERIMENT, cell_states
 from swarmcomm.runs.tracking import CHECKPOINT_DIR, LAST_CHECKPOINT, experiment_id, load_checkpoint
 
 FORMAT = 1  # the newest format this version writes and reads
@@ -579,7 +579,13 @@ def import_archive(
         log(f"  + {record.key}  {record.run_name}")
     for record in resumable:
         parent = parents.get(record.parent_invocation)
-        _create_run(client, record, parent, label, status="KILLED", tags={"attempts": "0"})
+        iteration = _checkpoint_iteration(record)
+        why = (
+            f"unfinished where it trained (checkpoint at iteration {iteration}); imported "
+            "from an archive: the next sweep resumes it"
+        )
+        tags = {"attempts": "0", REASON_TAG: why}
+        _create_run(client, record, parent, label, status="KILLED", tags=tags)
         report.resumable.append(record.key)
         log(
             f"  ~ {record.key}  {record.run_name} (to resume from iteration "
