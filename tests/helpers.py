@@ -1,7 +1,14 @@
 """Shared test helpers."""
 
+import contextlib
+import os
 import signal
 import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -113,3 +120,35 @@ def store_with(tmp_path_factory, name: str, **flags):
         executor.shutdown()
     mp.undo()
     return root
+
+
+@contextlib.contextmanager
+def tracking_server(root: Path) -> Iterator[str]:
+    """A real MLflow tracking server on loopback (``platform ui``; artifacts proxied), its store
+    under ``root``; yields its URI once it answers, and stops it after."""
+    port = free_port()
+    env = {**os.environ, "SWARMCOMM_RESULTS": str(root / "server-store")}
+    server = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "ui", "--port", str(port)],
+        env=env,
+        cwd=root,  # the server's proxied artifacts go under its working directory
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=interruptible,
+    )
+    uri = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 120
+        while True:
+            try:
+                with urllib.request.urlopen(f"{uri}/health", timeout=5):
+                    break
+            except OSError:
+                assert server.poll() is None, server.stderr.read().decode()[-2000:]
+                assert time.time() < deadline, "the tracking server did not answer in 120 s"
+                time.sleep(1)
+        yield uri
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=SHUTDOWN_S)

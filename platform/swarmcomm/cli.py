@@ -386,6 +386,8 @@ class SweepLog:
         )
         for line in report.running:
             self.print(f"  {line}")
+        for line in report.waiting:
+            self.print(f"  elsewhere: {line}")
 
 
 class SweepBar:
@@ -414,10 +416,13 @@ class SweepBar:
         self.progress.console.print(text)
 
     def __call__(self, report) -> None:
+        for event in report.events:
+            self.print(event)
         c = report.counts
         eta = "--" if report.eta_s is None else f"{report.eta_s / 60:.1f} min"
+        elsewhere = f" ({len(report.waiting)} elsewhere)" if report.waiting else ""
         info = (
-            f"done {c['finished']}  running {c['running']}  failed {c['failed']}  "
+            f"done {c['finished']}  running {c['running']}{elsewhere}  failed {c['failed']}  "
             f"pending {c['pending']}  eta {eta}"
         )
         total = sum(c.values())  # the sweep being run (reproduce runs more than one)

@@ -5,13 +5,7 @@ point by point, and then used as a user would: by a sweep, `status`, `evaluate` 
 """
 
 import json
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
-import urllib.request
 import zipfile
 from pathlib import Path
 
@@ -19,7 +13,7 @@ import pytest
 import torch
 from mlflow.tracking import MlflowClient
 
-from helpers import SHUTDOWN_S, client_for, free_port, interruptible
+from helpers import client_for, tracking_server
 from swarmcomm.cli import main
 from swarmcomm.learn import load_policy
 from swarmcomm.runs.archive import FORMAT, RUNS, SWEEPS, archive_sweeps, import_archive
@@ -276,27 +270,7 @@ def test_an_imported_run_is_evaluated_and_watched_but_not_resumed(archived, stor
 
 def test_import_into_a_tracking_server(archived, tmp_path, capsys):
     """`platform import --tracking-uri http://...`: a real MLflow server (artifacts proxied)."""
-    port = free_port()
-    env = {**os.environ, "SWARMCOMM_RESULTS": str(tmp_path / "server-store")}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "swarmcomm.cli", "ui", "--port", str(port)],
-        env=env,
-        cwd=tmp_path,  # the server's proxied artifacts go under its working directory
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        start_new_session=True,
-        preexec_fn=interruptible,
-    )
-    uri = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                with urllib.request.urlopen(f"{uri}/health", timeout=5):
-                    break
-            except OSError:
-                assert server.poll() is None, server.stderr.read().decode()[-2000:]
-                time.sleep(1)
+    with tracking_server(tmp_path) as uri:
         for _ in range(2):  # the second import finds everything there
             assert main(["import", str(archived), "--tracking-uri", uri]) == 0
         out = capsys.readouterr().out
@@ -310,9 +284,6 @@ def test_import_into_a_tracking_server(archived, tmp_path, capsys):
         assert histories(client, run.info.run_id)["return_mean"]  # a whole history
         assert main(["status", "smoke", "--tracking-uri", uri]) == 0
         assert "finished 4  running 0" in capsys.readouterr().out
-    finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=SHUTDOWN_S)
 
 
 CARRY = """

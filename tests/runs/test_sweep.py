@@ -140,7 +140,7 @@ def test_sweep_resumes_after_kill_9(store):
 def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     """Workers killed with their sweep leave RUNNING runs with fresh heartbeats; their process
     ids show they are gone, so the restart resumes them without waiting for the heartbeat."""
-    from swarmcomm.runs.sweep import STALE_AFTER_S
+    from swarmcomm.runs.liveness import STALE_AFTER_S
 
     (store / "experiments" / "slow.toml").write_text(
         SMOKE_FAST.replace("history = [2]", "history = [2]\niterations = [8]")

@@ -10,6 +10,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.registry import Sweep
 from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+from swarmcomm.runs.tracking import search_all
 from swarmcomm.tasks import all_metrics
 
 RUN_COLUMNS = ["part", "variant", "seed", "key", "run_id", "status", "iteration", "return_mean"]
@@ -30,17 +31,7 @@ def sweep_runs(
     pending), status (FINISHED, RUNNING, FAILED, KILLED or PENDING), iteration, return_mean.
     """
     exp = client.get_experiment_by_name(experiment)
-    runs = []
-    if exp is not None:
-        token = None
-        while True:
-            page = client.search_runs(
-                [exp.experiment_id], "tags.kind = 'cell'", max_results=1000, page_token=token
-            )
-            runs.extend(page)
-            token = page.token
-            if not token:
-                break
+    runs = search_all(client, [exp.experiment_id], "tags.kind = 'cell'") if exp else []
     by_key: dict[str, object] = {}
     for run in sorted(runs, key=lambda r: r.info.start_time):
         key = run.data.tags.get("run_key")

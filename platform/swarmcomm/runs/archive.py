@@ -51,7 +51,13 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.runs.invocations import RECORD, recorded_invocations
 from swarmcomm.runs.registry import Cell, load_sweep, sweep_name, unique_cells
 from swarmcomm.runs.sweep import IMPORTED_FROM_TAG, REASON_TAG, SWEEP_EXPERIMENT, cell_states
-from swarmcomm.runs.tracking import CHECKPOINT_DIR, LAST_CHECKPOINT, experiment_id, load_checkpoint
+from swarmcomm.runs.tracking import (
+    CHECKPOINT_DIR,
+    LAST_CHECKPOINT,
+    experiment_id,
+    load_checkpoint,
+    search_all,
+)
 
 FORMAT = 1  # the newest format this version writes and reads
 RUNS, SWEEPS, UNFINISHED = "runs", "sweeps", "unfinished"
@@ -610,15 +616,9 @@ def _runs_by_key(client: MlflowClient, experiments: set[str]) -> dict[tuple[str,
         exp = client.get_experiment_by_name(name)
         if exp is None:
             continue
-        token = None
-        while True:
-            page = client.search_runs([exp.experiment_id], max_results=1000, page_token=token)
-            for run in page:
-                if key := run.data.tags.get("run_key"):
-                    found.setdefault((name, key), []).append(run)
-            token = page.token
-            if not token:
-                break
+        for run in search_all(client, [exp.experiment_id]):
+            if key := run.data.tags.get("run_key"):
+                found.setdefault((name, key), []).append(run)
     return found
 
 

@@ -40,7 +40,11 @@ def invocation_id(sweep: Sweep) -> str:
 
 
 def record_invocation(client: MlflowClient, experiment: str, sweep: Sweep) -> str:
-    """The invocation's parent run (created with its record on first use), set RUNNING."""
+    """The invocation's parent run (created with its record on first use), set RUNNING.
+
+    Launchers that start one invocation at the same moment may each make a parent run; readers
+    (`recorded_invocations`) take the oldest.
+    """
     exp_id = experiment_id(client, experiment)
     ident = invocation_id(sweep)
     found = client.search_runs(
@@ -92,14 +96,17 @@ def recorded_invocations(
         return []
     query = "tags.kind = 'sweep'" + (f" and tags.sweep = '{name}'" if name else "")
     runs = client.search_runs([exp.experiment_id], filter_string=query, max_results=1000)
-    found = []
+    found: dict[str, Invocation] = {}
     for run in sorted(runs, key=lambda r: r.info.start_time):
-        if "invocation" not in run.data.tags:
-            continue  # a parent run from before invocations were recorded
+        ident = run.data.tags.get("invocation")
+        if ident is None or ident in found:
+            # A parent run from before invocations were recorded; or a second parent of one
+            # invocation, made by a launcher that started at the same moment as another.
+            continue
         sweep = _read_record(client, run.info.run_id)
         if sweep is not None:
-            found.append(Invocation(sweep, run.info.run_id, run.info.start_time))
-    return found
+            found[ident] = Invocation(sweep, run.info.run_id, run.info.start_time)
+    return list(found.values())
 
 
 def _read_record(client: MlflowClient, run_id: str) -> Sweep | None:

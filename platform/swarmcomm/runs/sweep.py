@@ -1,6 +1,8 @@
 """Resumable sweeps: every cell of a grid trained exactly once, recorded in MLflow.
 
-State lives only in the MLflow store, so a sweep can be killed at any moment and started again:
+State lives only in the MLflow store, so a sweep can be killed at any moment and started again,
+and any number of sweep processes (launchers) may share one store: a launcher trains only the
+cells it has claimed (`swarmcomm.runs.claims`), and waits for the cells that others hold.
 
 - a cell whose run key has a FINISHED run is done and never trained again;
 - a RUNNING run records the host and process that train it: on this host, a run whose process
@@ -18,7 +20,6 @@ tasks (see `swarmcomm.runs.executors`).
 
 import contextlib
 import os
-import socket
 import threading
 import time
 from collections import Counter
@@ -30,17 +31,16 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
 from swarmcomm.plugins import import_modules
+from swarmcomm.runs.claims import Claim, Claims
 from swarmcomm.runs.invocations import record_invocation
+from swarmcomm.runs.liveness import HEARTBEAT_TAG, holder_alive, holder_name, holder_tags
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
-from swarmcomm.runs.tracking import experiment_id, open_store
+from swarmcomm.runs.tracking import experiment_id, open_store, search_all
 
 SWEEP_EXPERIMENT = "sweeps"
-HEARTBEAT_TAG = "heartbeat"
-HOST_TAG, PID_TAG = "worker_host", "worker_pid"
 REASON_TAG = "failure_reason"
 IMPORTED_FROM_TAG = "imported_from"  # set on a run recreated from an archive (`runs.archive`)
 NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
-STALE_AFTER_S = 120.0  # a RUNNING run without a heartbeat for this long has lost its worker
 POLL_S = 2.0
 
 
@@ -56,6 +56,7 @@ class CellState:
     reason: str | None = None  # why its run failed, when it did
     never_started: bool = False  # its latest run only records a failure before training
     imported_from: str | None = None  # the archive its run was imported from, if it was
+    worker: str | None = None  # "HOST pid PID" of the process training it, while running
 
 
 def cell_states(
@@ -63,24 +64,15 @@ def cell_states(
 ) -> dict[str, CellState]:
     """The state of every cell, from the runs tagged with its run key."""
     now = time.time() if now is None else now
+    query = "tags.kind = 'cell'"
+    if len(cells) == 1:
+        query += f" and tags.run_key = '{cells[0].key}'"
     by_key: dict[str, list[Run]] = {}
-    for run in _all_runs(client, experiment_id(client, experiment)):
+    for run in search_all(client, [experiment_id(client, experiment)], query):
         key = run.data.tags.get("run_key")
         if key:
             by_key.setdefault(key, []).append(run)
     return {cell.key: _state(by_key.get(cell.key, []), now) for cell in cells}
-
-
-def _all_runs(client: MlflowClient, exp_id: str) -> list[Run]:
-    runs, token = [], None
-    while True:
-        page = client.search_runs(
-            [exp_id], filter_string="tags.kind = 'cell'", max_results=1000, page_token=token
-        )
-        runs.extend(page)
-        token = page.token
-        if not token:
-            return runs
 
 
 def _state(runs: list[Run], now: float) -> CellState:
@@ -91,10 +83,8 @@ def _state(runs: list[Run], now: float) -> CellState:
     status = {"FINISHED": "finished", "RUNNING": "running", "SCHEDULED": "running"}.get(
         run.info.status, "failed"
     )
-    if status == "running":
-        heartbeat = float(run.data.tags.get(HEARTBEAT_TAG, run.info.start_time / 1000))
-        if now - heartbeat > STALE_AFTER_S or _worker_gone(run.data.tags):
-            status = "dead"
+    if status == "running" and not holder_alive(run.data.tags, run.info.start_time, now):
+        status = "dead"
     return CellState(
         status=status,
         run_id=run.info.run_id,
@@ -104,29 +94,8 @@ def _state(runs: list[Run], now: float) -> CellState:
         reason=run.data.tags.get(REASON_TAG) if status != "finished" else None,
         never_started=run.data.tags.get(NEVER_STARTED_TAG) == "true",
         imported_from=run.data.tags.get(IMPORTED_FROM_TAG),
+        worker=holder_name(run.data.tags) if status == "running" else None,
     )
-
-
-def _worker_gone(tags: dict[str, str]) -> bool:
-    """Was the run's worker a process of this host that no longer exists?"""
-    if tags.get(HOST_TAG) != socket.gethostname() or not tags.get(PID_TAG, "").isdigit():
-        return False
-    try:
-        os.kill(int(tags[PID_TAG]), 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:  # alive, someone else's
-        return False
-    return False
-
-
-def worker_tags() -> dict[str, str]:
-    """Who trains a run: this host and process, and a fresh heartbeat."""
-    return {
-        HOST_TAG: socket.gethostname(),
-        PID_TAG: str(os.getpid()),
-        HEARTBEAT_TAG: f"{time.time():.3f}",
-    }
 
 
 @dataclass(frozen=True)
@@ -177,7 +146,7 @@ def run_cell(job: CellJob) -> str:
     CURRENT_RUN.update(tracking_uri=client.tracking_uri)
     if job.resume_run_id:
         CURRENT_RUN["run_id"] = job.resume_run_id
-        _set_tags(client, job.resume_run_id, {"attempts": str(job.attempt), **worker_tags()})
+        _set_tags(client, job.resume_run_id, {"attempts": str(job.attempt), **holder_tags()})
         try:
             return runs_train.resume(
                 job.resume_run_id,
@@ -194,7 +163,7 @@ def run_cell(job: CellJob) -> str:
             reason = "stopped before its first checkpoint; the cell was trained again in a new run"
             client.set_tag(job.resume_run_id, REASON_TAG, reason)
             client.set_terminated(job.resume_run_id, "FAILED")
-    tags = {**cell_tags(job), **worker_tags()}
+    tags = {**cell_tags(job), **holder_tags()}
     holder: dict[str, str] = {}
     return runs_train.train(
         TrainConfig.from_dict(job.config),
@@ -242,6 +211,7 @@ class SweepReport:
     eta_s: float | None
     events: tuple[str, ...] = ()  # cells started or ended since the last report
     running: tuple[str, ...] = ()  # "variant seed N: iteration I, return R" per running cell
+    waiting: tuple[str, ...] = ()  # "variant seed N: held by HOST pid PID" per cell held elsewhere
 
 
 def run_sweep(
@@ -254,91 +224,193 @@ def run_sweep(
 ) -> Counter:
     """Drive every unique cell of ``sweep`` to FINISHED (or out of retries).
 
+    Any number of sweep processes may share the store: each trains only the cells it has
+    claimed (`swarmcomm.runs.claims`) and waits for those other live launchers hold.
     ``executor`` runs `run_cell` jobs: ``submit(job) -> future``, ``max_workers``.
     Returns the final count of cell states.
     """
     client = open_store(tracking_uri)  # creates the store once, before any worker touches it
-    uri = client.tracking_uri
-    cells = schedule(unique_cells(sweep))
     parent = record_invocation(client, experiment, sweep)
-    futures: dict[str, object] = {}
-    jobs: dict[str, CellJob] = {}
-    gave_up: set[str] = set()
-    start = time.time()
-    durations: list[float] = []
-    started_at: dict[str, float] = {}
-    by_key = {cell.key: cell for cell in cells}
-    while True:
-        states = cell_states(client, experiment, cells)
-        events: list[str] = []
-        for key, future in list(futures.items()):
-            if future.done():
-                futures.pop(key)
-                durations.append(time.time() - started_at.pop(key))
-                ended = cell_states(client, experiment, [by_key[key]])[key]  # after its end
-                events.append(_ended(by_key[key], ended, future.exception()))
-                job = jobs.pop(key)
-                if future.exception() is not None:
-                    states[key] = _record_failure(client, job, ended, future.exception())
-        todo = [
-            c
-            for c in cells
-            if c.key not in futures
-            and c.key not in gave_up
-            and states[c.key].status in ("pending", "failed", "dead")
-        ]
-        for cell in todo:
-            state = states[cell.key]
-            if state.status != "pending" and state.attempts > retries:
-                gave_up.add(cell.key)
-                continue
-            if len(futures) >= executor.max_workers:
-                break
-            attempt = state.attempts + 1 if state.status != "pending" else 1
-            resumable = state.status != "pending" and not state.never_started
-            job = CellJob(
-                cell.config.to_dict(),
-                cell.key,
-                cell.sweep,
-                cell.variant,
-                uri,
-                experiment,
-                parent,
-                state.run_id if resumable else None,
-                attempt,
-                sweep.imports,
-                sweep.import_paths,
-            )
-            jobs[cell.key] = job
-            futures[cell.key] = executor.submit(run_cell, job)
-            started_at[cell.key] = time.time()
-            how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
-            events.append(f"{_cell_name(cell)} {how}")
-        counts = Counter(
-            _display_status(states[c.key].status, c.key in futures, c.key in gave_up) for c in cells
-        )
-        if report:
-            running = tuple(
-                f"{_cell_name(by_key[key])}: iteration {states[key].iterations}, "
-                f"return {_format_return(states[key].latest_return)}"
-                for key in futures
-            )
-            eta = _eta(counts, durations, executor.max_workers)
-            report(SweepReport(counts, time.time() - start, eta, tuple(events), running))
-        waiting = [c for c in cells if states[c.key].status == "running" and c.key not in futures]
-        if (
-            not futures
-            and not waiting
-            and all(states[c.key].status == "finished" or c.key in gave_up for c in cells)
-        ):
-            break
-        time.sleep(POLL_S)
+    driver = _Driver(sweep, executor, client, experiment, retries, parent)
+    try:
+        while not driver.step(report):
+            time.sleep(POLL_S)
+    finally:
+        driver.claims.release_all()
     final = Counter(
         "finished" if s.status == "finished" else "failed"
-        for s in cell_states(client, experiment, cells).values()
+        for s in cell_states(client, experiment, driver.cells).values()
     )
     client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
     return final
+
+
+class _Driver:
+    """One launcher's view of a sweep: its claims, its workers' futures, its display."""
+
+    def __init__(
+        self,
+        sweep: Sweep,
+        executor,
+        client: MlflowClient,
+        experiment: str,
+        retries: int,
+        parent: str,
+    ) -> None:
+        self.sweep, self.executor, self.client = sweep, executor, client
+        self.experiment, self.retries, self.parent = experiment, retries, parent
+        self.cells = schedule(unique_cells(sweep))
+        self.by_key = {cell.key: cell for cell in self.cells}
+        self.claims = Claims(client, experiment)
+        self.futures: dict[str, object] = {}
+        self.jobs: dict[str, CellJob] = {}
+        self.gave_up: set[str] = set()
+        self.durations: list[float] = []
+        self.started_at: dict[str, float] = {}
+        self.waited_for: set[str] = set()
+        self.start = time.time()
+
+    def step(self, report: Callable[[SweepReport], None] | None) -> bool:
+        """One poll: collect ended cells, settle and stake claims, start what was won, report.
+        Returns whether the sweep is over."""
+        states = cell_states(self.client, self.experiment, self.cells)
+        events = self._collect(states)
+        theirs = self.claims.others(self.claims.live())
+        for key in self.claims.staked():
+            events += self._settle(key)
+        for cell in self._free(states, theirs):
+            if len(self.futures) + len(self.claims.staked()) >= self.executor.max_workers:
+                break
+            self.claims.stake(cell.key, _cell_name(cell))
+            events += self._settle(cell.key)
+        self.claims.heartbeat()
+        waiting = self._held_elsewhere(states, theirs)
+        events += [
+            f"{_cell_name(self.by_key[key])} is trained by {holder}: waiting for it"
+            for key, holder in waiting.items()
+            if key not in self.waited_for
+        ]
+        self.waited_for = set(waiting)
+        if report:
+            report(self._report(states, waiting, events))
+        return (
+            not self.futures
+            and not self.claims.held
+            and not waiting
+            and all(states[c.key].status == "finished" or c.key in self.gave_up for c in self.cells)
+        )
+
+    def _collect(self, states: dict[str, CellState]) -> list[str]:
+        """Record the cells our workers ended, then release their claims."""
+        events = []
+        for key, future in list(self.futures.items()):
+            if not future.done():
+                continue
+            self.futures.pop(key)
+            self.durations.append(time.time() - self.started_at.pop(key))
+            ended = cell_states(self.client, self.experiment, [self.by_key[key]])[key]
+            events.append(_ended(self.by_key[key], ended, future.exception()))
+            job = self.jobs.pop(key)
+            if future.exception() is not None:
+                states[key] = _record_failure(self.client, job, ended, future.exception())
+            else:
+                states[key] = ended
+            self.claims.release(key)  # only now: the run's end is in the store
+        return events
+
+    def _free(self, states: dict[str, CellState], theirs: dict[str, Claim]) -> list[Cell]:
+        """Cells to claim: to train or retry, and neither ours nor held by another launcher."""
+        free = []
+        for cell in self.cells:
+            state = states[cell.key]
+            if (
+                cell.key in self.futures
+                or cell.key in self.claims.held
+                or cell.key in self.gave_up
+                or cell.key in theirs
+                or state.status not in ("pending", "failed", "dead")
+            ):
+                continue
+            if state.status != "pending" and state.attempts > self.retries:
+                self.gave_up.add(cell.key)
+                continue
+            free.append(cell)
+        return free
+
+    def _settle(self, key: str) -> list[str]:
+        """Settle our staked claim on ``key``; once won, start the cell if it still needs it."""
+        if self.claims.settle(key) != "won":
+            return []
+        cell = self.by_key[key]
+        state = cell_states(self.client, self.experiment, [cell])[key]  # read after the win
+        if state.status not in ("pending", "failed", "dead"):
+            self.claims.release(key, "not needed")
+            return []
+        if state.status != "pending" and state.attempts > self.retries:
+            self.gave_up.add(key)
+            self.claims.release(key, "not needed")
+            return []
+        return [self._start(cell, state)]
+
+    def _start(self, cell: Cell, state: CellState) -> str:
+        attempt = state.attempts + 1 if state.status != "pending" else 1
+        resumable = state.status != "pending" and not state.never_started
+        job = CellJob(
+            cell.config.to_dict(),
+            cell.key,
+            cell.sweep,
+            cell.variant,
+            self.client.tracking_uri,
+            self.experiment,
+            self.parent,
+            state.run_id if resumable else None,
+            attempt,
+            self.sweep.imports,
+            self.sweep.import_paths,
+        )
+        self.jobs[cell.key] = job
+        self.futures[cell.key] = self.executor.submit(run_cell, job)
+        self.started_at[cell.key] = time.time()
+        how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
+        return f"{_cell_name(cell)} {how}"
+
+    def _held_elsewhere(
+        self, states: dict[str, CellState], theirs: dict[str, Claim]
+    ) -> dict[str, str]:
+        """Run key -> who holds it, for unfinished cells another launcher or process trains."""
+        held = {}
+        for cell in self.cells:
+            state = states[cell.key]
+            if cell.key in self.futures or state.status == "finished":
+                continue
+            if cell.key in theirs:
+                held[cell.key] = theirs[cell.key].holder
+            elif state.status == "running" and cell.key not in self.claims.held:
+                held[cell.key] = state.worker or "another process"
+        return held
+
+    def _report(
+        self, states: dict[str, CellState], waiting: dict[str, str], events: list[str]
+    ) -> SweepReport:
+        counts = Counter(
+            _display_status(
+                states[c.key].status,
+                c.key in self.futures or c.key in waiting,
+                c.key in self.gave_up,
+            )
+            for c in self.cells
+        )
+        running = tuple(
+            f"{_cell_name(self.by_key[key])}: iteration {states[key].iterations}, "
+            f"return {_format_return(states[key].latest_return)}"
+            for key in self.futures
+        )
+        held = tuple(
+            f"{_cell_name(self.by_key[key])}: held by {holder}, iteration {states[key].iterations}"
+            for key, holder in waiting.items()
+        )
+        eta = _eta(counts, self.durations, self.executor.max_workers)
+        return SweepReport(counts, time.time() - self.start, eta, tuple(events), running, held)
 
 
 def _record_failure(

@@ -16,7 +16,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from mlflow.entities import Metric, Param, RunTag
+from mlflow.entities import Metric, Param, Run, RunTag
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
@@ -102,7 +102,8 @@ EXPERIMENT_KIND_TAG, MODEL_TRAINING = "mlflow.experimentKind", "custom_model_dev
 def experiment_id(client: MlflowClient, name: str) -> str:
     """The id of experiment ``name``, created when missing (local artifacts under results/).
 
-    Its kind is set to model training, so ``platform ui`` opens it on its runs table.
+    Its kind is set to model training, so ``platform ui`` opens it on its runs table. Several
+    processes may ask at once: one creates it, the others find it.
     """
     experiment = client.get_experiment_by_name(name)
     if experiment is not None:
@@ -112,9 +113,27 @@ def experiment_id(client: MlflowClient, name: str) -> str:
     location = None
     if client.tracking_uri.startswith("sqlite:///"):
         location = (results_dir() / "artifacts").resolve().as_uri()
-    return client.create_experiment(
-        name, artifact_location=location, tags={EXPERIMENT_KIND_TAG: MODEL_TRAINING}
-    )
+    try:
+        return client.create_experiment(
+            name, artifact_location=location, tags={EXPERIMENT_KIND_TAG: MODEL_TRAINING}
+        )
+    except MlflowException:
+        experiment = client.get_experiment_by_name(name)
+        if experiment is None:  # not a lost race: a real error
+            raise
+        return experiment.experiment_id
+
+
+def search_all(client: MlflowClient, experiment_ids: list[str], query: str = "") -> list[Run]:
+    """Every run of the experiments matching ``query`` (MLflow filter syntax), page by page."""
+    runs: list[Run] = []
+    token = None
+    while True:
+        page = client.search_runs(experiment_ids, query, max_results=1000, page_token=token)
+        runs.extend(page)
+        token = page.token
+        if not token:
+            return runs
 
 
 def git_commit() -> str:
