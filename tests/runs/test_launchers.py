@@ -5,6 +5,7 @@ MLflow server on loopback.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -100,6 +101,9 @@ def test_three_launchers_of_one_grid_train_each_cell_once(store, existing):
     client = client_for(store)
     assert_trained_once(client, keys_of("grid") | (keys_of("other") if existing else set()))
     assert len(trainers(client, keys_of("grid"))) >= 2  # the launchers shared the grid
+    # Whoever ran out of cells first waited for the others' last cells, and said for whom.
+    waited = [re.search(r"is trained by \S+ pid \d+: waiting for it", out) for _, out in outcomes]
+    assert any(waited), outcomes[0][1][-3000:]
 
 
 def test_overlapping_sweeps_train_their_shared_cell_once(store):
