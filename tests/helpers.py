@@ -19,6 +19,7 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep
 from swarmcomm.runs.sweep import run_sweep
+from swarmcomm.runs.tracking import open_store
 
 
 def random_swarm(rng: np.random.Generator, n_envs: int = 6, n_agents: int = 12, size: float = 0.6):
@@ -104,8 +105,9 @@ def floyd_reference(positions, points, radius):
 
 
 def client_for(store: Path) -> MlflowClient:
-    """A client on the sqlite store of a `store` fixture's folder."""
-    return MlflowClient(tracking_uri=f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
+    """A client on the sqlite store of a `store` fixture's folder (opened as the platform opens
+    it, so a test may poll a store that a process it started is creating)."""
+    return open_store(f"sqlite:///{(store / 'results' / 'mlflow.db').resolve()}")
 
 
 def store_with(tmp_path_factory, name: str, **flags):

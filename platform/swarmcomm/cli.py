@@ -15,7 +15,9 @@ from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
 from swarmcomm.plugins import PluginError
 from swarmcomm.protocols import available_protocols
 from swarmcomm.render import write_gif
+from swarmcomm.runs import stopping
 from swarmcomm.runs.paths import results_dir
+from swarmcomm.runs.stopping import SignalStop
 from swarmcomm.tasks import available_tasks, get_task
 
 
@@ -140,7 +142,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from swarmcomm.runs import train as runs_train
 
     if args.resume:
-        with make_progress() as progress:
+        with stopping.handling(), resumable_hint(args.resume), make_progress() as progress:
             run_id = runs_train.resume(
                 args.resume,
                 args.tracking_uri,
@@ -169,13 +171,31 @@ def cmd_train(args: argparse.Namespace) -> int:
             args.n_envs, settings.get("episodes_per_iter", 0) // args.n_envs * args.n_envs
         )
     config = TrainConfig().with_overrides(**settings)
-    with make_progress() as progress:
+    started: list[str] = []
+    with stopping.handling(), resumable_hint(started), make_progress() as progress:
         run_id = runs_train.train(
-            config, args.tracking_uri, args.experiment, progress_bar(progress)
+            config,
+            args.tracking_uri,
+            args.experiment,
+            progress_bar(progress),
+            on_start=started.append,
         )
     print(f"run {run_id} finished ({config.iterations} iterations)")
     print(run_id)
     return 0
+
+
+@contextlib.contextmanager
+def resumable_hint(run: str | list[str]):
+    """A training stopped by a signal says how to continue it (``run``: its id, or a list that
+    receives it when the run starts)."""
+    try:
+        yield
+    except SignalStop as stop:
+        run_id = run if isinstance(run, str) else (run[0] if run else None)
+        if run_id:
+            stop.hint = f"continue with `platform train --resume {run_id}`"
+        raise
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -942,6 +962,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, PluginError) as error:
         print(f"platform {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except SignalStop as stop:
+        print(f"platform {args.command}: {stop}; {stop.hint}", file=sys.stderr)
+        return stop.exit_code
 
 
 if __name__ == "__main__":

@@ -8,12 +8,14 @@ cell needs a few hundred MB of GPU memory). A Ray task sees a GPU only when it a
 four cells per GPU; with 0 its cells train on the CPU.
 """
 
+import contextlib
 import multiprocessing
 import os
+import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from swarmcomm.runs.sweep import watch_parent
+from swarmcomm.runs.sweep import init_worker
 
 
 class LocalExecutor:
@@ -27,7 +29,7 @@ class LocalExecutor:
         return ProcessPoolExecutor(
             self.max_workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=watch_parent,
+            initializer=init_worker,
         )
 
     def submit(self, fn, job) -> Future:
@@ -37,6 +39,18 @@ class LocalExecutor:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = self._new_pool()
             return self._pool.submit(fn, job)
+
+    def stop_workers(self) -> None:
+        """Ask every worker to stop its cell at its last checkpoint (SIGTERM)."""
+        self._signal_workers(signal.SIGTERM)
+
+    def kill_workers(self) -> None:
+        self._signal_workers(signal.SIGKILL)
+
+    def _signal_workers(self, signum: int) -> None:
+        for process in list(self._pool._processes.values()):  # private: no public list
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(process.pid, signum)
 
     def shutdown(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -71,6 +85,7 @@ class RayExecutor:
                 )
         self._ray = ray
         self._remote: dict = {}
+        self._refs: list = []
         resources = ray.cluster_resources()
         slots = int(resources.get("CPU", 1))
         if gpus_per_cell:
@@ -86,7 +101,20 @@ class RayExecutor:
             if self.gpus_per_cell:
                 options["num_gpus"] = self.gpus_per_cell
             self._remote[fn] = self._ray.remote(**options)(fn)
-        return self._remote[fn].remote(job).future()
+        ref = self._remote[fn].remote(job)
+        self._refs.append(ref)
+        return ref.future()
+
+    def stop_workers(self) -> None:
+        """Cancel every task (a KeyboardInterrupt in its cell's training)."""
+        for ref in self._refs:
+            with contextlib.suppress(Exception):
+                self._ray.cancel(ref)
+
+    def kill_workers(self) -> None:
+        for ref in self._refs:
+            with contextlib.suppress(Exception):
+                self._ray.cancel(ref, force=True)
 
     def shutdown(self) -> None:
         if self._started_here:

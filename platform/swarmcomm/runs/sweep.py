@@ -10,6 +10,8 @@ cells it has claimed (`swarmcomm.runs.claims`), and waits for the cells that oth
   refreshed every iteration) is fresh, and resumed once it is stale;
 - a FAILED or KILLED run is resumed from its last checkpoint (or restarted when it has none),
   at most ``retries`` more times;
+- a run a signal stopped (SIGTERM, Ctrl-C: `swarmcomm.runs.stopping`) is resumed at once from
+  its last checkpoint, on any host, and the stop does not count as a failed attempt;
 - a cell that fails before its run exists (an unknown task in a worker, a module that does not
   import) gets a FAILED run of its own that records why (tag ``failure_reason``), so the store,
   ``platform status`` and the sweep's output all say it; it is tried again like any failure.
@@ -31,10 +33,12 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
 from swarmcomm.plugins import import_modules
+from swarmcomm.runs import stopping
 from swarmcomm.runs.claims import Claim, Claims
 from swarmcomm.runs.invocations import record_invocation
 from swarmcomm.runs.liveness import HEARTBEAT_TAG, holder_alive, holder_name, holder_tags
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
+from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
 from swarmcomm.runs.tracking import experiment_id, open_store, search_all
 
 SWEEP_EXPERIMENT = "sweeps"
@@ -42,13 +46,15 @@ REASON_TAG = "failure_reason"
 IMPORTED_FROM_TAG = "imported_from"  # set on a run recreated from an archive (`runs.archive`)
 NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
 POLL_S = 2.0
+STOP_GRACE_S = 30.0  # how long a stopping launcher waits for its workers to stop their cells
+RESUMABLE = ("pending", "stopped", "failed", "dead")  # the states a launcher may train
 
 
 @dataclass
 class CellState:
     """What the store says about one cell."""
 
-    status: str  # finished | running | failed | dead | pending
+    status: str  # finished | running | stopped | failed | dead | pending
     run_id: str | None = None
     attempts: int = 0
     iterations: int = 0
@@ -83,6 +89,8 @@ def _state(runs: list[Run], now: float) -> CellState:
     status = {"FINISHED": "finished", "RUNNING": "running", "SCHEDULED": "running"}.get(
         run.info.status, "failed"
     )
+    if run.info.status == "KILLED" and STOPPED_BY_TAG in run.data.tags:
+        status = "stopped"
     if status == "running" and not holder_alive(run.data.tags, run.info.start_time, now):
         status = "dead"
     return CellState(
@@ -147,6 +155,8 @@ def run_cell(job: CellJob) -> str:
     if job.resume_run_id:
         CURRENT_RUN["run_id"] = job.resume_run_id
         _set_tags(client, job.resume_run_id, {"attempts": str(job.attempt), **holder_tags()})
+        if STOPPED_BY_TAG in client.get_run(job.resume_run_id).data.tags:
+            client.delete_tag(job.resume_run_id, STOPPED_BY_TAG)
         try:
             return runs_train.resume(
                 job.resume_run_id,
@@ -173,6 +183,13 @@ def run_cell(job: CellJob) -> str:
         tags=tags,
         on_start=lambda run_id: CURRENT_RUN.update(run_id=holder.setdefault("run_id", run_id)),
     )
+
+
+def init_worker() -> None:
+    """Initializer of a local worker process: it ends with its launcher (`watch_parent`), and a
+    signal stops its cell at its last checkpoint (`stopping.install`)."""
+    watch_parent()
+    stopping.install()
 
 
 def watch_parent(poll_s: float = 1.0) -> None:
@@ -233,8 +250,9 @@ def run_sweep(
     parent = record_invocation(client, experiment, sweep)
     driver = _Driver(sweep, executor, client, experiment, retries, parent)
     try:
-        while not driver.step(report):
-            time.sleep(POLL_S)
+        with stopping.handling(at_second=driver.stop_now):
+            while not driver.step(report):
+                time.sleep(POLL_S)
     finally:
         driver.claims.release_all()
     final = Counter(
@@ -268,11 +286,14 @@ class _Driver:
         self.durations: list[float] = []
         self.started_at: dict[str, float] = {}
         self.waited_for: set[str] = set()
+        self.counts: Counter = Counter()
         self.start = time.time()
 
     def step(self, report: Callable[[SweepReport], None] | None) -> bool:
         """One poll: collect ended cells, settle and stake claims, start what was won, report.
-        Returns whether the sweep is over."""
+        Returns whether the sweep is over; raises `SignalStop` once a signal stopped it."""
+        if stopping.requested():
+            self.stop(stopping.requested(), report)
         states = cell_states(self.client, self.experiment, self.cells)
         events = self._collect(states)
         theirs = self.claims.others(self.claims.live())
@@ -300,6 +321,37 @@ class _Driver:
             and all(states[c.key].status == "finished" or c.key in self.gave_up for c in self.cells)
         )
 
+    def stop(self, signum: int, report: Callable[[SweepReport], None] | None) -> None:
+        """A signal asked us to stop: our workers stop their cells at their last checkpoint, the
+        cells' runs are marked stopped, our claims released; raises `SignalStop`."""
+        name = SignalStop(signum).name
+        if report:
+            report(self._event(f"{name}: stopping the running cells at their last checkpoint"))
+        self.executor.stop_workers()
+        deadline = time.time() + STOP_GRACE_S
+        while time.time() < deadline and not all(f.done() for f in self.futures.values()):
+            time.sleep(0.2)
+        for key, future in self.futures.items():
+            state = cell_states(self.client, self.experiment, [self.by_key[key]])[key]
+            if state.run_id and _stopped_here(state, future):
+                self.client.set_tag(state.run_id, STOPPED_BY_TAG, name)
+                self.client.set_terminated(state.run_id, "KILLED")
+            self.claims.release(key, "stopped")
+        stopped = len(self.futures)
+        self.futures.clear()
+        self.client.set_terminated(self.parent, "KILLED")
+        if report:
+            report(self._event(f"{name}: {stopped} running cells stopped"))
+        raise SignalStop(signum)
+
+    def stop_now(self, signum: int) -> None:
+        """A second signal: end our workers and ourselves at once."""
+        self.executor.kill_workers()
+        os._exit(128 + signum)
+
+    def _event(self, text: str) -> SweepReport:
+        return SweepReport(self.counts, time.time() - self.start, None, (text,))
+
     def _collect(self, states: dict[str, CellState]) -> list[str]:
         """Record the cells our workers ended, then release their claims."""
         events = []
@@ -311,9 +363,10 @@ class _Driver:
             ended = cell_states(self.client, self.experiment, [self.by_key[key]])[key]
             events.append(_ended(self.by_key[key], ended, future.exception()))
             job = self.jobs.pop(key)
-            if future.exception() is not None:
-                states[key] = _record_failure(self.client, job, ended, future.exception())
-            else:
+            error = future.exception()
+            if error is not None and not isinstance(error, SignalStop):
+                states[key] = _record_failure(self.client, job, ended, error)
+            else:  # ended, or stopped by a signal to its worker alone: resumed at once
                 states[key] = ended
             self.claims.release(key)  # only now: the run's end is in the store
         return events
@@ -328,10 +381,10 @@ class _Driver:
                 or cell.key in self.claims.held
                 or cell.key in self.gave_up
                 or cell.key in theirs
-                or state.status not in ("pending", "failed", "dead")
+                or state.status not in RESUMABLE
             ):
                 continue
-            if state.status != "pending" and state.attempts > self.retries:
+            if state.status in ("failed", "dead") and state.attempts > self.retries:
                 self.gave_up.add(cell.key)
                 continue
             free.append(cell)
@@ -343,17 +396,17 @@ class _Driver:
             return []
         cell = self.by_key[key]
         state = cell_states(self.client, self.experiment, [cell])[key]  # read after the win
-        if state.status not in ("pending", "failed", "dead"):
+        if state.status not in RESUMABLE:
             self.claims.release(key, "not needed")
             return []
-        if state.status != "pending" and state.attempts > self.retries:
+        if state.status in ("failed", "dead") and state.attempts > self.retries:
             self.gave_up.add(key)
             self.claims.release(key, "not needed")
             return []
         return [self._start(cell, state)]
 
     def _start(self, cell: Cell, state: CellState) -> str:
-        attempt = state.attempts + 1 if state.status != "pending" else 1
+        attempt = {"pending": 1, "stopped": state.attempts}.get(state.status, state.attempts + 1)
         resumable = state.status != "pending" and not state.never_started
         job = CellJob(
             cell.config.to_dict(),
@@ -409,8 +462,18 @@ class _Driver:
             f"{_cell_name(self.by_key[key])}: held by {holder}, iteration {states[key].iterations}"
             for key, holder in waiting.items()
         )
+        self.counts = counts
         eta = _eta(counts, self.durations, self.executor.max_workers)
         return SweepReport(counts, time.time() - self.start, eta, tuple(events), running, held)
+
+
+def _stopped_here(state: CellState, future) -> bool:
+    """Did a cell's training end (or is it ending) because its launcher stopped it?"""
+    error = future.exception() if future.done() else None
+    if isinstance(error, SignalStop) or state.status in ("running", "dead", "stopped"):
+        return True
+    # A Ray task cancelled by its launcher ends with a KeyboardInterrupt in its run.
+    return state.status == "failed" and (state.reason or "").startswith("KeyboardInterrupt")
 
 
 def _record_failure(
@@ -473,7 +536,7 @@ def _display_status(status: str, submitted: bool, gave_up: bool) -> str:
         return "running"
     if gave_up:
         return "failed"
-    return {"dead": "pending", "failed": "pending"}.get(status, status)
+    return {"dead": "pending", "failed": "pending", "stopped": "pending"}.get(status, status)
 
 
 def _eta(counts: Counter, durations: list[float], workers: int) -> float | None:

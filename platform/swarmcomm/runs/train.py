@@ -5,6 +5,7 @@ from collections.abc import Callable
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
 from swarmcomm.learn.devices import describe_device
+from swarmcomm.runs import stopping
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
@@ -103,7 +104,8 @@ def _drive(
             }
         )
         while trainer.iteration < config.iterations:
-            metrics = trainer.iterate()
+            with stopping.interruptible():  # a signal stops it at once: nothing is being written
+                metrics = trainer.iterate()
             if trainer.iteration > logged_through:
                 recorder.log_metrics(metrics, step=trainer.iteration)
             recorder.set_tags({"iteration": str(trainer.iteration)})
@@ -113,7 +115,17 @@ def _drive(
             last = trainer.iteration == config.iterations
             if last or trainer.iteration % config.checkpoint_every == 0:
                 recorder.log_checkpoint({**trainer.state_dict(), "curve": curve}, trainer.iteration)
+            stopping.check()  # a signal during the writes above stops it here
         recorder.log_csv(curve, "curve.csv")
+    except stopping.SignalStop as error:
+        recorder.set_tags(
+            {
+                stopping.STOPPED_BY_TAG: error.name,
+                "stop_reason": f"{error}; it continues from its last checkpoint when resumed",
+            }
+        )
+        recorder.finish("KILLED")
+        raise
     except StopTraining as error:
         recorder.set_tags({"stop_reason": str(error)})
         recorder.finish("KILLED")

@@ -1,0 +1,95 @@
+"""Stopping cleanly on a signal: SIGTERM (``docker stop``, a scheduler's time limit, a
+preemption) or SIGINT (Ctrl-C).
+
+A process that trains calls `install` once, in its main thread. The first signal asks for a
+stop: a training loop that is computing (`interruptible`) stops at once, since nothing is
+being written then; one that is writing to the store stops right after the write (`check`). A
+second signal ends the process at once. A sweep's launcher only notes the request and stops
+its workers itself (`swarmcomm.runs.sweep`).
+"""
+
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Callable, Iterator
+
+SIGNALS = (signal.SIGTERM, signal.SIGINT)
+STOPPED_BY_TAG = "stopped_by"  # on a run a signal stopped: the signal's name
+
+
+class SignalStop(Exception):
+    """A stop asked for by a signal; ``exit_code`` is the shell's 128 + the signal number."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+        self.exit_code = 128 + signum
+        self.hint = "run the same command to continue"  # what the user does next
+        super().__init__(f"stopped by {self.name}")
+
+    def __reduce__(self):  # raised in a worker process, re-raised in its launcher
+        return (SignalStop, (self.signum,))
+
+
+_requested: list[int] = []  # the signals received, in order
+_computing = [False]
+
+
+def install(at_second: Callable[[int], None] | None = None) -> None:
+    """Handle SIGTERM and SIGINT in this process from now on: the first asks for a stop, the
+    second calls ``at_second(signum)`` (default: exit at once with 128 + signum)."""
+    _requested.clear()
+
+    def handler(signum: int, frame) -> None:
+        _requested.append(signum)
+        if len(_requested) > 1:
+            (at_second or _exit_now)(signum)
+        elif _computing[0]:
+            raise SignalStop(signum)
+
+    for signum in SIGNALS:
+        signal.signal(signum, handler)
+
+
+@contextlib.contextmanager
+def handling(at_second: Callable[[int], None] | None = None) -> Iterator[None]:
+    """`install` for a stretch of a program (the handlers before are restored after); in a
+    thread other than the main one, where signals cannot be handled, it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {signum: signal.getsignal(signum) for signum in SIGNALS}
+    install(at_second)
+    try:
+        yield
+    finally:
+        for signum, old in before.items():
+            signal.signal(signum, old)
+        _requested.clear()
+
+
+def _exit_now(signum: int) -> None:
+    os._exit(128 + signum)
+
+
+def requested() -> int | None:
+    """The signal that asked for a stop, if one did."""
+    return _requested[0] if _requested else None
+
+
+def check() -> None:
+    """Raise `SignalStop` if a stop was asked for."""
+    if _requested:
+        raise SignalStop(_requested[0])
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """A stretch of pure computation that a signal may cut short at once."""
+    check()
+    _computing[0] = True
+    try:
+        yield
+    finally:
+        _computing[0] = False

@@ -1,0 +1,158 @@
+"""SIGTERM (docker stop, a scheduler's time limit) and Ctrl-C stop a training cleanly: real
+`platform` processes on a real sqlite store."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from helpers import client_for
+from swarmcomm.runs.liveness import HOST_TAG, STALE_AFTER_S
+from swarmcomm.runs.registry import load_sweep, unique_cells
+
+SLOW = """
+budget = "smoke"
+seeds = 1
+[overrides]
+iterations = 40
+checkpoint_every = 2
+[grid]
+task = ["edge"]
+protocol = ["2d", "sensor"]
+history = [2]
+"""
+
+
+def env() -> dict[str, str]:
+    """This test's environment (its store), for a child process."""
+    return {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", *args],
+        env=env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def runs_of(store, kind: str = "cell"):
+    client = client_for(store)
+    experiment = client.get_experiment_by_name("sweeps" if kind == "cell" else "swarmcomm")
+    if experiment is None:
+        return []
+    query = "tags.kind = 'cell'" if kind == "cell" else ""
+    return client.search_runs([experiment.experiment_id], query)
+
+
+def wait_until_training(store, process: subprocess.Popen, count: int, kind: str = "cell"):
+    """Wait until ``count`` runs are past their second iteration (a checkpoint exists)."""
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        time.sleep(0.5)
+        assert process.poll() is None, process.stderr.read()[-3000:]
+        try:
+            runs = runs_of(store, kind)
+        except Exception:  # noqa: BLE001 - the store may be mid-creation
+            continue
+        if sum(int(r.data.tags.get("iteration", 0)) >= 2 for r in runs) >= count:
+            return
+    raise AssertionError("nothing trained past iteration 2 in 300 s")
+
+
+def group_gone(pgid: int, within_s: float = 10.0) -> bool:
+    """Has every process of the group (the launcher, its workers, multiprocessing's resource
+    tracker) exited within ``within_s``?"""
+    deadline = time.time() + within_s
+    while time.time() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+@pytest.mark.parametrize(
+    ("signum", "whole_group"),
+    [(signal.SIGTERM, False), (signal.SIGINT, True)],
+    ids=["sigterm-to-the-launcher", "ctrl-c-to-the-group"],
+)
+def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
+    store, signum, whole_group
+):
+    (store / "experiments" / "slow.toml").write_text(SLOW)
+    launcher = start("sweep", "slow", "--workers", "2")
+    wait_until_training(store, launcher, count=2)
+    signalled = time.time()
+    (os.killpg if whole_group else os.kill)(launcher.pid, signum)
+    launcher.wait(timeout=60)
+    took = time.time() - signalled
+    err = launcher.stderr.read()
+    assert launcher.returncode == 128 + signum, err[-3000:]
+    assert f"stopped by {signal.Signals(signum).name}; run the same command to continue" in err
+    assert "Traceback" not in err
+    assert took < 20, f"stopping took {took:.0f} s"
+    assert group_gone(launcher.pid), "a worker outlived its launcher"
+    stopped = runs_of(store)
+    assert {r.info.status for r in stopped} == {"KILLED"}
+    assert {r.data.tags["stopped_by"] for r in stopped} == {signal.Signals(signum).name}
+    client = client_for(store)
+    for run in stopped:  # as if the next sweep ran in a new container, under a new host name
+        client.set_tag(run.info.run_id, HOST_TAG, "an-old-container")
+    again = start("sweep", "slow", "--workers", "2")
+    began = time.time()
+    while any(r.info.status == "KILLED" for r in runs_of(store)):
+        assert time.time() - began < STALE_AFTER_S / 2, "not resumed at once"
+        assert again.poll() is None, again.stderr.read()[-3000:]
+        time.sleep(0.5)
+    assert again.wait(timeout=600) == 0, again.stderr.read()[-3000:]
+    runs = runs_of(store)
+    keys = {c.key for c in unique_cells(load_sweep("slow"))}
+    assert sorted(r.data.tags["run_key"] for r in runs) == sorted(keys)  # the same runs
+    for run in runs:
+        assert run.info.status == "FINISHED"
+        assert int(run.data.tags["resumed_from_iteration"]) >= 2
+        assert run.data.tags["attempts"] == "1"  # a stop is not a failed attempt
+        assert "stopped_by" not in run.data.tags
+
+
+def test_a_second_signal_stops_a_sweep_at_once(store):
+    (store / "experiments" / "slow.toml").write_text(SLOW)
+    launcher = start("sweep", "slow", "--workers", "2")
+    wait_until_training(store, launcher, count=1)
+    os.kill(launcher.pid, signal.SIGTERM)
+    time.sleep(0.2)
+    os.kill(launcher.pid, signal.SIGTERM)
+    launcher.wait(timeout=20)
+    assert launcher.returncode == 128 + signal.SIGTERM
+    assert group_gone(launcher.pid)
+
+
+def test_sigterm_stops_platform_train_and_says_how_to_continue(store):
+    train = ["train", "--budget", "smoke", "--iterations", "40"]
+    process = start(*train)
+    wait_until_training(store, process, count=1, kind="train")
+    os.kill(process.pid, signal.SIGTERM)
+    process.wait(timeout=60)
+    err = process.stderr.read()
+    assert process.returncode == 128 + signal.SIGTERM, err[-3000:]
+    (run,) = runs_of(store, kind="train")
+    assert run.info.status == "KILLED" and run.data.tags["stopped_by"] == "SIGTERM"
+    hint = f"stopped by SIGTERM; continue with `platform train --resume {run.info.run_id}`"
+    assert hint in err
+    resumed = subprocess.run(
+        [sys.executable, "-m", "swarmcomm.cli", "train", "--resume", run.info.run_id],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert client_for(store).get_run(run.info.run_id).info.status == "FINISHED"
