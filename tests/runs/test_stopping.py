@@ -44,10 +44,11 @@ def start(*args: str) -> subprocess.Popen:
 
 def runs_of(store, kind: str = "cell"):
     client = client_for(store)
-    experiment = client.get_experiment_by_name("sweeps" if kind == "cell" else "swarmcomm")
+    name = {"cell": "sweeps", "train": "swarmcomm", "tuning": "tuning"}[kind]
+    experiment = client.get_experiment_by_name(name)
     if experiment is None:
         return []
-    query = "tags.kind = 'cell'" if kind == "cell" else ""
+    query = {"cell": "tags.kind = 'cell'", "train": "", "tuning": "tags.kind = 'trial'"}[kind]
     return client.search_runs([experiment.experiment_id], query)
 
 
@@ -156,3 +157,21 @@ def test_sigterm_stops_platform_train_and_says_how_to_continue(store):
     )
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert client_for(store).get_run(run.info.run_id).info.status == "FINISHED"
+
+
+def test_sigterm_stops_platform_tune_and_its_worker_processes(store):
+    tune = ["tune", "edge", "--protocol", "2d", "--trials", "40", "--workers", "2"]
+    process = start(*tune, "--budget", "smoke")
+    wait_until_training(store, process, count=1, kind="tuning")
+    os.kill(process.pid, signal.SIGTERM)
+    process.wait(timeout=60)
+    err = process.stderr.read()
+    assert process.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert "platform tune: stopped by SIGTERM; run the same command to continue" in err
+    assert group_gone(process.pid), "a tuning worker outlived its parent"
+    client = client_for(store)
+    experiment = client.get_experiment_by_name("tuning")
+    (study,) = client.search_runs([experiment.experiment_id], "tags.kind = 'study'")
+    assert study.info.status == "KILLED"
+    trials = client.search_runs([experiment.experiment_id], "tags.kind = 'trial'")
+    assert "RUNNING" not in {r.info.status for r in trials}  # none left behind as running

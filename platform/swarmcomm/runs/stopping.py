@@ -73,6 +73,11 @@ def _exit_now(signum: int) -> None:
     os._exit(128 + signum)
 
 
+def ignore(signum: int) -> None:
+    """``at_second`` for a worker process: a terminal's Ctrl-C reaches it and its parent, which
+    passes the stop on too; the two are one stop (the parent ends it if need be)."""
+
+
 def requested() -> int | None:
     """The signal that asked for a stop, if one did."""
     return _requested[0] if _requested else None

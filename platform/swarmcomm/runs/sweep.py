@@ -189,7 +189,7 @@ def init_worker() -> None:
     """Initializer of a local worker process: it ends with its launcher (`watch_parent`), and a
     signal stops its cell at its last checkpoint (`stopping.install`)."""
     watch_parent()
-    stopping.install()
+    stopping.install(at_second=stopping.ignore)
 
 
 def watch_parent(poll_s: float = 1.0) -> None:

@@ -6,7 +6,9 @@ worker processes; or any RDB URL such as ``postgresql://...`` for a cluster), so
 same name resumes where it stopped.
 """
 
+import contextlib
 import multiprocessing
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ import optuna
 from optuna.storages.journal import JournalFileBackend, JournalStorage
 
 from swarmcomm.learn import TrainConfig, budget
+from swarmcomm.runs import stopping
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.tracking import experiment_id, open_store
@@ -126,6 +129,38 @@ def _work(
     )
 
 
+def _work_in_processes(args: list[tuple]) -> None:
+    """`_work` in one process per argument tuple; a signal to this process stops them all at
+    their current trial (raises `stopping.SignalStop`)."""
+    context = multiprocessing.get_context("spawn")
+    processes = [context.Process(target=_signalled_work, args=a) for a in args]
+
+    def kill_all(signum: int) -> None:
+        for process in processes:
+            process.kill()
+        os._exit(128 + signum)
+
+    with stopping.handling(at_second=kill_all):
+        for process in processes:
+            process.start()
+        forwarded = False
+        while any(process.is_alive() for process in processes):
+            if stopping.requested() and not forwarded:
+                for process in processes:
+                    process.terminate()  # SIGTERM: the worker stops its trial cleanly
+                forwarded = True
+            for process in processes:
+                process.join(timeout=0.2)
+        if stopping.requested():
+            raise stopping.SignalStop(stopping.requested())
+
+
+def _signalled_work(*args) -> None:
+    stopping.install(at_second=stopping.ignore)  # Ctrl-C and the parent's SIGTERM: one stop
+    with contextlib.suppress(stopping.SignalStop):
+        _work(*args)
+
+
 def _pruner() -> optuna.pruners.BasePruner:
     return optuna.pruners.MedianPruner(n_startup_trials=2, n_warmup_steps=1)
 
@@ -165,15 +200,15 @@ def tune(
         for i, share in enumerate(shares)
         if share
     ]
-    if len(args) == 1:
-        _work(*args[0])
-    else:
-        context = multiprocessing.get_context("spawn")
-        processes = [context.Process(target=_work, args=a) for a in args]
-        for process in processes:
-            process.start()
-        for process in processes:
-            process.join()
+    try:
+        if len(args) == 1:
+            with stopping.handling():
+                _work(*args[0])
+        else:
+            _work_in_processes(args)
+    except stopping.SignalStop:
+        client.set_terminated(parent, "KILLED")
+        raise
     client.set_terminated(parent, "FINISHED")
     return optuna.load_study(study_name=name, storage=open_storage(storage))
 
