@@ -57,6 +57,7 @@ def platform(env: dict[str, str], *args: str, cwd: Path) -> subprocess.Completed
     )
 
 
+@pytest.mark.slow
 def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_env, tmp_path):
     listing = platform(plugin_env, "list", cwd=tmp_path)
     assert listing.returncode == 0, listing.stderr
@@ -105,6 +106,7 @@ def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_e
     assert gif.stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path):
     (tmp_path / "spread_task.py").write_text(
         "import numpy as np\n"

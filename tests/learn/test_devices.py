@@ -140,6 +140,7 @@ def test_local_workers_share_the_gpus_and_ray_cells_ask_for_a_share():
         RayExecutor(gpus_per_cell=2.0)
 
 
+@pytest.mark.slow
 def test_ray_cells_with_a_share_of_a_gpu_fit_the_cluster_and_train(store, monkeypatch):
     """A real local Ray that declares one GPU: cells asking for half a GPU run two at a time
     (Ray shows each its GPU; without CUDA they train on the CPU, as ``auto`` says)."""

@@ -86,7 +86,11 @@ def fill(store: Path) -> None:
     assert result == 0
 
 
-@pytest.mark.parametrize("existing", [False, True], ids=["fresh-store", "existing-store"])
+@pytest.mark.parametrize(
+    "existing",
+    [False, pytest.param(True, marks=pytest.mark.slow)],
+    ids=["fresh-store", "existing-store"],
+)
 def test_three_launchers_of_one_grid_train_each_cell_once(store, existing):
     """The same command in three terminals, a second apart (fresh: none of them created the
     store before): all succeed, each cell is trained once, and the work is split."""
@@ -106,6 +110,7 @@ def test_three_launchers_of_one_grid_train_each_cell_once(store, existing):
     assert any(waited), outcomes[0][1][-3000:]
 
 
+@pytest.mark.slow
 def test_overlapping_sweeps_train_their_shared_cell_once(store):
     """Two sweeps that share the cell 2d seed 0 (and 2d seed 1), launched together."""
     (store / "experiments" / "left.toml").write_text(GRID)
@@ -146,7 +151,8 @@ def _wait_for_a_run_past_iteration(
     deadline = time.time() + 300
     while time.time() < deadline:
         time.sleep(0.5)
-        assert victim.poll() is None and other.poll() is None, "a launcher ended too soon"
+        for launcher in (victim, other):
+            assert launcher.poll() is None, launcher.stdout.read()[-3000:]
         try:
             runs = cell_runs(client_for(store))
         except Exception:  # noqa: BLE001 - the store may be mid-creation
@@ -168,6 +174,7 @@ def _process_group(pid: str) -> int | None:
         return None
 
 
+@pytest.mark.slow
 def test_three_launchers_on_a_tracking_server_train_each_cell_once(store, tmp_path):
     """The several-hosts way: launchers pointed at one MLflow server (here all on loopback)."""
     (store / "experiments" / "grid.toml").write_text(GRID)

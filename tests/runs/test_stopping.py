@@ -82,7 +82,7 @@ def group_gone(pgid: int, within_s: float = 10.0) -> bool:
 
 @pytest.mark.parametrize(
     ("signum", "whole_group"),
-    [(signal.SIGTERM, False), (signal.SIGINT, True)],
+    [(signal.SIGTERM, False), pytest.param(signal.SIGINT, True, marks=pytest.mark.slow)],
     ids=["sigterm-to-the-launcher", "ctrl-c-to-the-group"],
 )
 def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
@@ -124,6 +124,7 @@ def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
         assert "stopped_by" not in run.data.tags
 
 
+@pytest.mark.slow
 def test_a_second_signal_stops_a_sweep_at_once(store):
     (store / "experiments" / "slow.toml").write_text(SLOW)
     launcher = start("sweep", "slow", "--workers", "2")
@@ -136,6 +137,7 @@ def test_a_second_signal_stops_a_sweep_at_once(store):
     assert group_gone(launcher.pid)
 
 
+@pytest.mark.slow
 def test_sigterm_stops_platform_train_and_says_how_to_continue(store):
     train = ["train", "--budget", "smoke", "--iterations", "40"]
     process = start(*train)
@@ -159,6 +161,7 @@ def test_sigterm_stops_platform_train_and_says_how_to_continue(store):
     assert client_for(store).get_run(run.info.run_id).info.status == "FINISHED"
 
 
+@pytest.mark.slow
 def test_sigterm_stops_platform_tune_and_its_worker_processes(store):
     tune = ["tune", "edge", "--protocol", "2d", "--trials", "40", "--workers", "2"]
     process = start(*tune, "--budget", "smoke")

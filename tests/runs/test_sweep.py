@@ -98,6 +98,7 @@ def test_a_failing_cell_is_isolated_and_reported(store):
     assert "failure.json" in artifacts
 
 
+@pytest.mark.slow
 def test_sweep_resumes_after_kill_9(store):
     (store / "experiments" / "four.toml").write_text(
         SMOKE_FAST.replace('protocol = ["2d"]', 'protocol = ["2d", "sensor"]')
@@ -167,11 +168,15 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     time.sleep(1)
     stranded = [r for r in cell_runs(client_for(store)) if r.info.status == "RUNNING"]
     assert stranded, "no run was left RUNNING by the kill"
+    second = subprocess.Popen(
+        command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     start = time.time()
-    second = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
-    elapsed = time.time() - start
-    assert second.returncode == 0, second.stderr[-2000:]
-    assert elapsed < STALE_AFTER_S / 2, f"restart took {elapsed:.0f} s"
+    while not all(_taken_up(client_for(store).get_run(r.info.run_id), r) for r in stranded):
+        elapsed = time.time() - start  # the restart takes them up at once, not after a heartbeat
+        assert elapsed < STALE_AFTER_S / 2, f"not taken up after {elapsed:.0f} s"
+        time.sleep(0.5)
+    assert second.wait(timeout=600) == 0, second.stderr.read()[-2000:]
     client = client_for(store)
     keys = {c.key for c in unique_cells(load_sweep("slow"))}
     assert finished_per_key(client) == Counter({key: 1 for key in keys})
@@ -190,6 +195,12 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
             assert sorted(steps) == list(range(1, 9)), steps
 
 
+def _taken_up(now, stranded) -> bool:
+    """Has a restart taken up a run left RUNNING (resumed by a new worker, or ended)?"""
+    new_worker = now.data.tags.get("worker_pid") != stranded.data.tags.get("worker_pid")
+    return now.info.status != "RUNNING" or new_worker
+
+
 def _has_sweeps(store: Path) -> bool:
     try:
         return client_for(store).get_experiment_by_name("sweeps") is not None
@@ -197,6 +208,7 @@ def _has_sweeps(store: Path) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_smoke_sweep_on_a_real_local_ray_from_the_command_line(store, monkeypatch, capsys):
     """``platform sweep --backend ray`` starts a local Ray, trains every cell, shuts Ray down.
     Ray is in the dev extra: a broken install fails here rather than skipping."""
@@ -216,6 +228,7 @@ def test_smoke_sweep_on_a_real_local_ray_from_the_command_line(store, monkeypatc
     assert len(finished_per_key(client_for(store))) == 2
 
 
+@pytest.mark.slow
 def test_sweep_survives_kill_9_of_a_worker(store):
     (store / "experiments" / "four.toml").write_text(
         SMOKE_FAST.replace('protocol = ["2d"]', 'protocol = ["2d", "sensor"]')
@@ -245,6 +258,7 @@ def test_sweep_survives_kill_9_of_a_worker(store):
     assert finished_per_key(client_for(store)) == Counter({key: 1 for key in keys})
 
 
+@pytest.mark.slow
 def test_a_sweep_without_a_terminal_prints_plain_progress_as_it_goes(store):
     (store / "experiments" / "tiny.toml").write_text(SMOKE_FAST)
     create_store(store)

@@ -16,7 +16,9 @@ from swarmcomm.runs.tracking import experiment_id, open_store
     "stop",
     [
         pytest.param(lambda pid: os.killpg(pid, signal.SIGINT), id="ctrl-c"),  # the whole group
-        pytest.param(lambda pid: os.kill(pid, signal.SIGTERM), id="sigterm"),  # the command only
+        pytest.param(  # the command only
+            lambda pid: os.kill(pid, signal.SIGTERM), id="sigterm", marks=pytest.mark.slow
+        ),
     ],
 )
 def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
@@ -56,6 +58,7 @@ def test_platform_ui_serves_the_store_on_loopback(tmp_path, stop):
         assert not leftovers.stdout.strip(), "the UI left processes behind"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed")
 def test_the_mlflow_browser_opens_a_sweep_on_its_runs_table(tmp_path):
     env = {
