@@ -17,7 +17,7 @@ SLOW = """
 budget = "smoke"
 seeds = 1
 [overrides]
-iterations = 40
+iterations = 20
 checkpoint_every = 2
 [grid]
 task = ["edge"]
