@@ -79,6 +79,9 @@ def client(uri: str):
     return open_store(uri)
 
 
+NOT_RUN = " (not run yet)"
+
+
 @st.cache_data(ttl=10, show_spinner=False)
 def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
     """Label -> sweep: every invocation recorded in the store (latest first), then the
@@ -93,7 +96,7 @@ def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
             sweep = load_sweep(name)
         except ExperimentError:
             continue  # shown with its error on the Sweeps page
-        choices[f"{sweep.label} (not run yet)"] = sweep
+        choices[f"{sweep.label}{NOT_RUN}"] = sweep
     return choices
 
 
@@ -139,9 +142,13 @@ def live_every(runs: pd.DataFrame, key: str) -> float | None:
 
 def wanted_label(options: dict[str, Sweep]) -> str | None:
     """The option a link asks for: ``?sweep=paper&budget=quick&seeds=8`` (budget and seeds
-    optional)."""
+    optional); without one, the latest ``paper`` sweep run, else the latest sweep run."""
     params = st.query_params
-    name = params.get("sweep", "paper")
+    if "sweep" not in params:
+        recorded = [label for label in options if not label.endswith(NOT_RUN)]
+        papers = [label for label in recorded if options[label].name == "paper"]
+        return next(iter(papers + recorded), None)
+    name = params["sweep"]
     matches = [
         label
         for label, sweep in options.items()

@@ -1,13 +1,16 @@
-"""The local sqlite store: safe to create from many processes at once, and a damaged one
-reported in one line, never with a traceback."""
+"""The local sqlite store: safe to create from many processes at once, a damaged one
+reported in one line, never with a traceback, and a store that moves keeps its artifacts."""
 
+import os
+import shutil
 import sqlite3
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from swarmcomm.runs.tracking import open_store
+from swarmcomm.runs.tracking import experiment_id, open_store
 
 OPEN = (
     "import sys; from swarmcomm.runs.tracking import open_store; "
@@ -67,3 +70,74 @@ def test_a_half_made_store_gets_a_one_line_error_and_keeps_its_runs(
     with sqlite3.connect(db) as connection:
         names = [row[0] for row in connection.execute("SELECT name FROM runs")]
     assert names == (["precious"] if with_a_run else [])
+
+
+def platform(*args: str, results: Path) -> subprocess.CompletedProcess:
+    """``platform ARGS`` in a new process (MLflow caches each run's artifact location per
+    process) on the store ``results``."""
+    env = {**os.environ, "SWARMCOMM_RESULTS": str(results)}
+    command = [sys.executable, "-m", "swarmcomm.cli", *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
+
+
+def test_a_moved_store_keeps_its_artifacts(tmp_path, monkeypatch):
+    """Train, move the results folder (as a copy to another machine or a mount into a
+    container does), and its runs' checkpoints still export and replay from the new place."""
+    from streamlit.testing.v1 import AppTest
+
+    from swarmcomm.runs.policies import load_policy_file
+
+    written = tmp_path / "written" / "results"
+    trained = platform("sweep", "smoke", "--seeds", "1", "--workers", "2", results=written)
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    moved = tmp_path / "elsewhere" / "results"
+    moved.parent.mkdir()
+    shutil.move(written, moved)
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(moved))
+    client = open_store()
+    runs = client.search_runs([experiment_id(client, "sweeps")])
+    [run_id, _] = [r.info.run_id for r in runs if "run_key" in r.data.tags]  # not the sweep's
+    out = tmp_path / "policy.pt"
+    exported = platform("export-policy", run_id, "--out", str(out), results=moved)
+    assert exported.returncode == 0, exported.stderr[-3000:]
+    assert load_policy_file(out)[0].task == "edge"
+    uri = client.get_run(run_id).info.artifact_uri
+    assert uri.startswith(moved.resolve().as_uri() + "/artifacts/")
+
+    app = Path(__file__).resolve().parents[2] / "dashboards" / "app.py"
+    at = AppTest.from_file(str(app), default_timeout=180)
+    at.run()
+    at.sidebar.radio(key="page").set_value("Replay").run()
+    assert not at.exception, [e.message for e in at.exception]
+    assert at.get("imgs") or at.get("image"), [i.value for i in at.info]
+    assert "last.pt" in at.selectbox[2].options
+
+
+WRITE_NOTE = (
+    "import sys; from swarmcomm.runs.tracking import open_store; "
+    "open_store(sys.argv[1]).log_text(sys.argv[2], 'copy', 'note.txt')"
+)
+
+
+def test_a_copied_store_writes_its_own_artifacts(tmp_path):
+    """A copy beside the original points at its own artifacts, so a run resumed in the copy
+    never writes into the original; a store opened beside artifacts it never had is left be."""
+    original = tmp_path / "a" / "mlflow.db"
+    client = open_store(f"sqlite:///{original}")
+    run_id = client.create_run(experiment_id(client, "kept")).info.run_id
+    client.log_text(run_id, "original", "note.txt")
+    shutil.copytree(original.parent, tmp_path / "b")
+
+    copy = f"sqlite:///{tmp_path / 'b' / 'mlflow.db'}"
+    subprocess.run([sys.executable, "-c", WRITE_NOTE, copy, run_id], check=True, timeout=300)
+    [in_original] = (tmp_path / "a" / "artifacts").rglob("note.txt")
+    [in_copy] = (tmp_path / "b" / "artifacts").rglob("note.txt")
+    assert (in_original.read_text(), in_copy.read_text()) == ("original", "copy")
+
+    # Only the database copied (no artifacts folder beside it): the original's are kept.
+    lone = tmp_path / "c" / "mlflow.db"
+    lone.parent.mkdir()
+    shutil.copy(original, lone)
+    artifact_uri = open_store(f"sqlite:///{lone}").get_run(run_id).info.artifact_uri
+    assert artifact_uri.startswith((tmp_path / "a").resolve().as_uri())

@@ -2,6 +2,11 @@
 
 Default store: an sqlite database ``results/mlflow.db`` with artifacts under
 ``results/artifacts/``; any other tracking URI (e.g. an MLflow server) works the same.
+
+A local store moves: its artifacts always live in ``artifacts/`` beside its database, and a
+store opened at another path than the one it was written at (copied, mounted into a container,
+unpacked on another machine) has its artifact locations pointed there as it opens
+(`rebase_artifacts`).
 """
 
 import contextlib
@@ -13,6 +18,7 @@ import sqlite3
 import subprocess
 import tempfile
 import time
+import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -44,11 +50,13 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     # Reading a small record or checkpoint needs no progress bar on stderr.
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     uri = tracking_uri or default_tracking_uri()
-    if uri.startswith("sqlite:///"):
-        path = Path(uri.removeprefix("sqlite:///").split("?")[0])
+    path = sqlite_path(uri)
+    if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         with store_lock(path):
-            return _open_sqlite(uri, path)
+            client = _open_sqlite(uri, path)
+            rebase_artifacts(path)
+            return client
     try:
         return MlflowClient(tracking_uri=uri)
     except MlflowException as error:  # e.g. an unknown scheme: a user's typo, not a crash
@@ -95,12 +103,77 @@ def _recorded_runs(db: Path) -> int | None:
         return None
 
 
+def sqlite_path(tracking_uri: str) -> Path | None:
+    """The database file of a local sqlite tracking URI; None for any other store."""
+    if not tracking_uri.startswith("sqlite:///"):
+        return None
+    return Path(tracking_uri.removeprefix("sqlite:///").split("?")[0])
+
+
+def artifact_root(db: Path) -> str:
+    """Where the sqlite store ``db`` keeps its runs' artifacts: ``artifacts/`` beside it."""
+    return (db.parent / "artifacts").resolve().as_uri()
+
+
+def rebase_artifacts(db: Path) -> int:
+    """Point the artifact locations of the sqlite store ``db`` at ``artifact_root(db)``.
+
+    MLflow records absolute locations (``file:///results/artifacts/...``). A store written at
+    another path keeps its artifacts in its own ``artifacts/`` folder, so each of its
+    experiments whose location is an ``.../artifacts`` folder elsewhere, and the runs under it,
+    are pointed at this one; an experiment whose old folder still exists while this store has
+    none (a store opened through ``--tracking-uri`` beside artifacts it never held) is left
+    as it is. Returns the number of experiments moved (0 once the store is where it was made).
+    Two processes must not use one store through two different paths at once.
+    """
+    root = artifact_root(db)
+    with contextlib.closing(sqlite3.connect(db, timeout=60)) as connection, connection:
+        moved = [
+            (experiment, location)
+            for experiment, location in connection.execute(
+                "SELECT experiment_id, artifact_location FROM experiments"
+            )
+            if _is_another_stores(location, root)
+        ]
+        for experiment, old in moved:
+            connection.execute(
+                "UPDATE experiments SET artifact_location = ? WHERE experiment_id = ?",
+                (root, experiment),
+            )
+            for table, column in ARTIFACT_COLUMNS:
+                connection.execute(
+                    f"UPDATE {table} SET {column} = ? || substr({column}, ?)"
+                    f" WHERE experiment_id = ? AND substr({column}, 1, ?) = ?",
+                    (root, len(old) + 1, experiment, len(old) + 1, old + "/"),
+                )
+    return len(moved)
+
+
+# Where MLflow 3's schema records the artifact location of a run or a logged model.
+ARTIFACT_COLUMNS = (("runs", "artifact_uri"), ("logged_models", "artifact_location"))
+
+
+def _is_another_stores(location: str, root: str) -> bool:
+    """Whether the experiment location ``location`` is another store's ``artifacts`` folder (a
+    ``file:`` URI, as `experiment_id` makes them) to move to ``root``; not for this store's
+    own, for MLflow's default ``mlruns`` or for anything not local (see `rebase_artifacts`)."""
+    if location == root or not location.startswith("file://"):
+        return False
+    if not location.endswith("/artifacts"):
+        return False
+    return not (_file_path(location).exists() and not _file_path(root).exists())
+
+
+def _file_path(uri: str) -> Path:
+    return Path(urllib.parse.unquote(urllib.parse.urlparse(uri).path))
+
+
 # MLflow 3's browser opens an experiment on the view its kind names; ours are model training.
 EXPERIMENT_KIND_TAG, MODEL_TRAINING = "mlflow.experimentKind", "custom_model_development"
 
 
 def experiment_id(client: MlflowClient, name: str) -> str:
-    """The id of experiment ``name``, created when missing (local artifacts under results/).
+    """The id of experiment ``name``, created when missing (a local store's artifacts beside it).
 
     Its kind is set to model training, so ``platform ui`` opens it on its runs table. Several
     processes may ask at once: one creates it, the others find it.
@@ -110,9 +183,8 @@ def experiment_id(client: MlflowClient, name: str) -> str:
         if experiment.tags.get(EXPERIMENT_KIND_TAG) != MODEL_TRAINING:
             client.set_experiment_tag(experiment.experiment_id, EXPERIMENT_KIND_TAG, MODEL_TRAINING)
         return experiment.experiment_id
-    location = None
-    if client.tracking_uri.startswith("sqlite:///"):
-        location = (results_dir() / "artifacts").resolve().as_uri()
+    db = sqlite_path(client.tracking_uri)
+    location = artifact_root(db) if db is not None else None
     try:
         return client.create_experiment(
             name, artifact_location=location, tags={EXPERIMENT_KIND_TAG: MODEL_TRAINING}
