@@ -141,3 +141,51 @@ def test_a_copied_store_writes_its_own_artifacts(tmp_path):
     shutil.copy(original, lone)
     artifact_uri = open_store(f"sqlite:///{lone}").get_run(run_id).info.artifact_uri
     assert artifact_uri.startswith((tmp_path / "a").resolve().as_uri())
+
+
+def test_a_results_folder_that_cannot_be_made_gets_a_one_line_error(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    result = platform("status", "smoke", results=blocker / "results")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"platform status: error: the results folder {blocker / 'results'} cannot be created "
+        "(Not a directory); give this user a folder it owns (SWARMCOMM_RESULTS=DIR; in a "
+        'container, mount one with -v and run with --user "$(id -u):$(id -g)"), or make it '
+        "writable (chown -R)"
+    ]
+
+
+def test_a_results_folder_owned_by_another_user_gets_a_one_line_error(tmp_path):
+    """As a container run with ``--user`` meets a root-owned mounted folder."""
+    results = tmp_path / "results"
+    results.mkdir()
+    open_store(f"sqlite:///{results / 'mlflow.db'}")  # a store someone else made
+    env = {**os.environ, "SWARMCOMM_RESULTS": str(results)}
+    command = [sys.executable, "-m", "swarmcomm.cli", "status", "smoke"]
+    if os.getuid() == 0:  # root writes anywhere: ask as another user
+        if not _usable_by_nobody():
+            pytest.skip("this interpreter cannot be run by user nobody")
+        kwargs = {"user": 65534, "group": 65534, "extra_groups": []}
+        env["HOME"] = str(tmp_path)
+    else:
+        results.chmod(0o555)
+        kwargs = {}
+    try:
+        result = subprocess.run(
+            command, capture_output=True, text=True, timeout=300, env=env, **kwargs
+        )
+    finally:
+        results.chmod(0o755)
+    assert result.returncode == 2, result.stderr[-2000:]
+    [line] = result.stderr.strip().splitlines()
+    assert line.startswith(f"platform status: error: the results folder {results} is not writable")
+
+
+def _usable_by_nobody() -> bool:
+    probe = [sys.executable, "-c", "import swarmcomm"]
+    try:
+        done = subprocess.run(probe, user=65534, group=65534, extra_groups=[], capture_output=True)
+    except OSError:
+        return False
+    return done.returncode == 0

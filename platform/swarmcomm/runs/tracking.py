@@ -52,7 +52,7 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     uri = tracking_uri or default_tracking_uri()
     path = sqlite_path(uri)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        check_writable(path)
         with store_lock(path):
             client = _open_sqlite(uri, path)
             rebase_artifacts(path)
@@ -64,6 +64,31 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
         if "unsupported URI" in reason:
             reason = "unsupported scheme (use sqlite:///PATH, http(s)://HOST:PORT or postgresql://)"
         raise ValueError(f"tracking URI {uri!r} cannot be used: {reason}") from None
+
+
+def check_writable(db: Path) -> None:
+    """Make the folder of the sqlite store ``db``, or say in one line why this user cannot
+    write there (a root-owned folder mounted into a container run with ``--user``, say)."""
+    folder = db.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(
+            f"the results folder {folder} cannot be created ({error.strerror}); {_WRITABLE_HINT}"
+        ) from None
+    for path in (folder, db, folder / "artifacts"):
+        if path.exists() and not os.access(path, os.W_OK | (os.X_OK if path.is_dir() else 0)):
+            owner = path.stat().st_uid
+            raise ValueError(
+                f"the results {'folder' if path.is_dir() else 'store'} {path} is not writable by "
+                f"user {os.getuid()} (it belongs to user {owner}); {_WRITABLE_HINT}"
+            )
+
+
+_WRITABLE_HINT = (
+    "give this user a folder it owns (SWARMCOMM_RESULTS=DIR; in a container, mount one with "
+    '-v and run with --user "$(id -u):$(id -g)"), or make it writable (chown -R)'
+)
 
 
 @contextlib.contextmanager
