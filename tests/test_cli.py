@@ -1,6 +1,7 @@
 import subprocess
 import sys
 
+import pytest
 from PIL import Image
 
 from swarmcomm.cli import main
@@ -34,3 +35,49 @@ def test_list_shows_tasks_and_protocols(capsys):
     out = capsys.readouterr().out
     for name in ("edge", "link", "sensor", "1d", "2d", "2dsp"):
         assert name in out
+
+
+def test_every_train_config_field_is_a_documented_train_flag(tmp_path, monkeypatch, capsys):
+    """A field added to TrainConfig is a ``platform train`` flag, typed and described by the
+    field itself; a flag given sets the field of the run it starts."""
+    import dataclasses
+
+    from swarmcomm.learn import TrainConfig
+    from swarmcomm.learn.config import field_docs
+    from swarmcomm.runs.tracking import open_store
+
+    docs = field_docs(TrainConfig)
+    assert set(docs) == {f.name for f in dataclasses.fields(TrainConfig)}
+    assert all(len(doc) > 5 for doc in docs.values())
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    usage = " ".join(capsys.readouterr().out.split())
+    for field in dataclasses.fields(TrainConfig):
+        assert "--" + field.name.replace("_", "-") in usage
+        assert " ".join(docs[field.name].split()) in usage
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    flags = ["--max-kl", "0.02", "--no-normalize-advantages", "--critic", "central"]
+    assert main(["train", "--budget", "smoke", "--seed", "4", "--value-epochs", "2", *flags]) == 0
+    run_id = capsys.readouterr().out.strip().splitlines()[-1]
+    params = open_store().get_run(run_id).data.params
+    assert (params["max_kl"], params["normalize_advantages"], params["critic"]) == (
+        "0.02",
+        "False",
+        "central",
+    )
+    assert (params["value_epochs"], params["seed"], params["iterations"]) == ("2", "4", "2")
+
+
+def test_counts_below_one_are_refused_with_the_flag_named():
+    for args, flag in (
+        (["train", "--history", "0"], "--history"),
+        (["sweep", "smoke", "--seeds", "0"], "--seeds"),
+        (["sweep", "smoke", "--retries", "-1"], "--retries"),
+        (["evaluate", "--episodes", "0"], "--episodes"),
+    ):
+        out = subprocess.run(
+            [sys.executable, "-m", "swarmcomm.cli", *args], capture_output=True, text=True
+        )
+        assert out.returncode == 2, args
+        assert f"error: argument {flag}: must be >= " in out.stderr, out.stderr

@@ -11,13 +11,21 @@ from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.registry import load_sweep
 
 APP = str(Path(__file__).resolve().parents[2] / "dashboards" / "app.py")
-PAGES = ["Sweeps", "Learning curves", "Comparison", "Run", "Replay", "Export"]
+PAGE_FILES = {
+    "Sweeps": "views/sweeps.py",
+    "Learning curves": "views/curves.py",
+    "Comparison": "views/comparison.py",
+    "Run": "views/run.py",
+    "Replay": "views/replay.py",
+    "Export": "views/export.py",
+}
+PAGES = list(PAGE_FILES)
 
 
 def open_page(page: str, sweep: str | None = "smoke") -> AppTest:
     at = AppTest.from_file(APP, default_timeout=180)
     at.run()
-    at.sidebar.radio(key="page").set_value(page).run()
+    at.switch_page(PAGE_FILES[page]).run()
     if sweep and at.selectbox:
         options = at.selectbox[0].options
         label = next(o for o in options if o.split(" · ")[0] == sweep)  # "smoke · smoke · 2 seeds"

@@ -1,8 +1,11 @@
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+from swarmcomm.learn import BUDGETS
 from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep, unique_cells
 
 
@@ -120,3 +123,20 @@ def test_bad_sweep_on_the_command_line_exits_2(tmp_path):
         )
         assert out.returncode == 2, (args, out.stderr)
         assert "Traceback" not in out.stderr
+
+
+def test_the_run_keys_of_every_experiment_file_are_pinned():
+    """Every shipped experiment file, at its own budget and at each named one, expands to the
+    same cells with the same run keys as when this file was written: a refactoring of the
+    registry or of TrainConfig that changed a key would orphan every recorded run. (A new
+    experiment file adds its cells to data/run_keys.json.)"""
+    pinned = json.loads((Path(__file__).parent / "data" / "run_keys.json").read_text())
+    expanded = {
+        f"{name} {budget_name or 'file'}": [
+            f"{c.sweep}/{c.variant}/{c.seed} {c.key}"
+            for c in load_sweep(name, budget_name=budget_name).cells
+        ]
+        for name in list_sweeps()
+        for budget_name in (None, *BUDGETS)
+    }
+    assert expanded == pinned

@@ -108,7 +108,7 @@ def test_a_moved_store_keeps_its_artifacts(tmp_path, monkeypatch):
     app = Path(__file__).resolve().parents[2] / "dashboards" / "app.py"
     at = AppTest.from_file(str(app), default_timeout=180)
     at.run()
-    at.sidebar.radio(key="page").set_value("Replay").run()
+    at.switch_page("views/replay.py").run()
     assert not at.exception, [e.message for e in at.exception]
     assert at.get("imgs") or at.get("image"), [i.value for i in at.info]
     assert "last.pt" in at.selectbox[2].options

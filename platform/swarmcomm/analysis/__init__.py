@@ -8,6 +8,13 @@ from swarmcomm.analysis.load import (
     metric_histories,
     sweep_runs,
 )
+from swarmcomm.analysis.runs import (
+    RunDetails,
+    artifact_json,
+    checkpoint_names,
+    checkpoint_policy,
+    run_details,
+)
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
     compare,
@@ -20,6 +27,11 @@ from swarmcomm.analysis.stats import (
 
 __all__ = [
     "Claim",
+    "RunDetails",
+    "artifact_json",
+    "checkpoint_names",
+    "checkpoint_policy",
+    "run_details",
     "bootstrap_ci",
     "check_claims",
     "check_supplement_claims",

@@ -1,6 +1,9 @@
 """The resolved configuration of one training run, and the budget profiles."""
 
+import ast
+import inspect
 from dataclasses import asdict, dataclass, fields, replace
+from functools import cache
 
 from swarmcomm.env import EnvConfig
 from swarmcomm.learn.devices import check_device_name
@@ -30,49 +33,79 @@ class TrainConfig:
     """
 
     task: str = "edge"
+    """the task: what the swarm is rewarded for (`platform list`)"""
     protocol: str = "2d"
+    """the observation protocol: what each robot senses of its neighbours (`platform list`)"""
     history: int = 2
+    """(action, observation) pairs each robot's policy sees (eta in the paper)"""
     seed: int = 0
+    """seed of the placements, the exploration noise and the networks' initial weights"""
     n_agents: int = 10
+    """robots per arena"""
     arena_size: float = 1.0
+    """side of the square arena in metres"""
     radius: float = 0.2
+    """communication radius in metres (the link task needs 0.1875 <= r < 0.25)"""
     n_distance: int = 4
+    """distance bins of the neighbour histograms, over [0, radius]"""
     n_bearing: int = 8
+    """bearing bins of the neighbour histograms, over [-pi, pi)"""
     episode_steps: int = 500
+    """control steps of 0.1 s per episode"""
     substeps: int = 5
-    # sampling
+    """physics steps per control step"""
     iterations: int = 200
+    """TRPO iterations (policy updates)"""
     n_envs: int = 16
+    """arenas simulated at once"""
     episodes_per_iter: int = 16
-    # policy and value networks
+    """episodes per iteration (a multiple of n_envs)"""
     pair_hidden: int = 128
+    """units of the first layer applied to each (action, observation) pair"""
     pair_embedding: int = 16
+    """units of each pair's embedding"""
     head_hidden: int = 64
+    """units of the layer over the concatenated embeddings"""
     init_log_std: float = -0.5
-    # TRPO
+    """initial log standard deviation of the wheel actions"""
     max_kl: float = 0.01
+    """TRPO's bound on the mean KL divergence of an update"""
     cg_iters: int = 10
+    """conjugate-gradient iterations per update"""
     cg_damping: float = 0.1
+    """damping added to the Fisher-vector product"""
     fvp_subsample: float = 0.2
+    """share of the batch the Fisher-vector product reads"""
     line_search_steps: int = 10
+    """backtracking steps of the line search"""
     line_search_backtrack: float = 0.5
+    """step shrink factor of the line search"""
     gamma: float = 0.99
+    """discount factor"""
     gae_lambda: float = 0.98
+    """GAE's lambda"""
     normalize_advantages: bool = True
-    # value function
+    """standardize the advantages of each batch"""
     value_lr: float = 1e-3
+    """learning rate of the value network (Adam)"""
     value_epochs: int = 5
+    """passes of the value fit over each batch"""
     value_minibatch: int = 4096
-    critic: str = "local"  # "local": V(robot history), as in the paper; "central": V(arena state)
-    # departures for sparse rewards (off = the paper)
+    """samples per value-fit step"""
+    critic: str = "local"
+    """local: V(robot history), as in the paper; central: V(arena state)"""
     obs_norm: bool = False
+    """running standardization of the policy's and value's inputs (a departure)"""
     skip_unrewarded: bool = False
-    # bookkeeping
+    """no policy step on a batch without a single nonzero reward (a departure)"""
     checkpoint_every: int = 10
+    """iterations between checkpoints"""
     torch_threads: int = 1
-    # placement: where, not what (not part of the run key; recorded as tags)
-    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    """torch threads of the training process"""
+    device: str = "auto"
+    """where the update learns: auto (CUDA if available; the default), cpu, cuda, cuda:N"""
     rollout_device: str = "cpu"
+    """where the policy acts during collection (default: cpu; see benchmarks/)"""
 
     def __post_init__(self) -> None:
         self.env_config()  # validates the environment fields
@@ -153,6 +186,19 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"unknown config field(s) {sorted(unknown)}; allowed: {sorted(known)}")
         return replace(self, **given)
+
+
+@cache
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> its documentation: the string literal under the field in the class body
+    (an attribute docstring)."""
+    body = ast.parse(inspect.getsource(cls)).body[0].body
+    docs = {}
+    for field, after in zip(body, body[1:], strict=False):
+        is_doc = isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+        if isinstance(field, ast.AnnAssign) and is_doc and isinstance(after.value.value, str):
+            docs[field.target.id] = after.value.value
+    return docs
 
 
 # Budget profiles: how much experience a run gets, chosen from edge/2d/history 2 learning curves

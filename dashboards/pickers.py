@@ -1,0 +1,157 @@
+"""What every page of the dashboard shares: the store, the sweep and run pickers, live refresh.
+
+The pages read the store only through `swarmcomm.analysis` and these helpers.
+"""
+
+import argparse
+import os
+
+import pandas as pd
+import streamlit as st
+
+from swarmcomm.analysis import HistoryCache, sweep_runs
+from swarmcomm.runs.invocations import recorded_invocations
+from swarmcomm.runs.registry import (
+    ExperimentError,
+    Sweep,
+    experiments_dir,
+    list_sweeps,
+    load_sweep,
+)
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
+from swarmcomm.runs.tracking import default_tracking_uri, open_store
+from swarmcomm.tasks import Metric, get_task
+
+NOT_RUN = " (not run yet)"
+LIVE_EVERY_S = 5.0  # refresh period of a page while its sweep has running cells
+
+
+def tracking_uri() -> str:
+    """``--tracking-uri`` after ``--``, else ``$SWARMCOMM_TRACKING_URI``, else results/."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--tracking-uri", default=os.environ.get("SWARMCOMM_TRACKING_URI"))
+    args, _ = parser.parse_known_args()
+    return args.tracking_uri or default_tracking_uri()
+
+
+@st.cache_resource
+def client(uri: str):
+    return open_store(uri)
+
+
+@st.cache_data(ttl=10, show_spinner=False)
+def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
+    """Label -> sweep: every invocation recorded in the store (latest first), then the
+    experiment files never run, at their own settings. ``experiments`` keys the cache only."""
+    recorded = recorded_invocations(client(uri), SWEEP_EXPERIMENT)
+    choices = {inv.sweep.label: inv.sweep for inv in reversed(recorded)}
+    ran = {sweep.name for sweep in choices.values()}
+    for name in list_sweeps():
+        if name in ran:
+            continue
+        try:
+            sweep = load_sweep(name)
+        except ExperimentError:
+            continue  # shown with its error on the Sweeps page
+        choices[f"{sweep.label}{NOT_RUN}"] = sweep
+    return choices
+
+
+def choices(uri: str) -> dict[str, Sweep]:
+    return sweep_choices(uri, str(experiments_dir().resolve()))
+
+
+@st.cache_resource
+def history_cache(uri: str) -> HistoryCache:
+    return HistoryCache(client(uri))
+
+
+def sweep_metrics(sweep: Sweep) -> list[Metric]:
+    """The per-step metrics the sweep's tasks declare, each once, in the tasks' order."""
+    tasks = dict.fromkeys(cell.config.task for cell in sweep.cells)
+    found = {m.name: m for task in tasks for m in get_task(task).metrics}
+    return list(found.values())
+
+
+def metric_label(metric: Metric | None) -> str:
+    if metric is None:
+        return "return_mean: mean episode return"
+    arrow = "↑" if metric.higher_is_better else "↓"
+    return f"{metric.name}: {metric.description} ({arrow})"
+
+
+def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The sweep's runs and their curve metrics; finished runs' histories are read only once."""
+    runs = sweep_runs(client(uri), sweep)
+    return runs, history_cache(uri).histories(runs)
+
+
+def live_every(runs: pd.DataFrame, key: str) -> float | None:
+    """While cells run, a toggle (on by default) refreshes the page every few seconds."""
+    if not (runs["status"] == "RUNNING").any():
+        return None
+    live = st.toggle(f"live: refresh every {LIVE_EVERY_S:.0f} s while cells run", True, key=key)
+    return LIVE_EVERY_S if live else None
+
+
+def wanted_label(options: dict[str, Sweep]) -> str | None:
+    """The option a link asks for: ``?sweep=paper&budget=quick&seeds=8`` (budget and seeds
+    optional); without one, the latest ``paper`` sweep run, else the latest sweep run."""
+    params = st.query_params
+    if "sweep" not in params:
+        recorded = [label for label in options if not label.endswith(NOT_RUN)]
+        papers = [label for label in recorded if options[label].name == "paper"]
+        return next(iter(papers + recorded), None)
+    name = params["sweep"]
+    matches = [
+        label
+        for label, sweep in options.items()
+        if sweep.name == name
+        and params.get("budget") in (None, sweep.budget)
+        and params.get("seeds") in (None, str(sweep.seeds))
+    ]
+    return matches[0] if matches else None
+
+
+def pick_sweep(uri: str, key: str) -> Sweep | None:
+    options = choices(uri)
+    if not options:
+        st.info("No sweep recorded in the store and no experiment files in experiments/.")
+        return None
+    labels = list(options)
+    wanted = wanted_label(options)
+    index = labels.index(wanted) if wanted else 0
+    return options[st.selectbox("Sweep", labels, index=index, key=key)]
+
+
+def chosen_sweep(uri: str, key: str) -> tuple[Sweep, pd.DataFrame, pd.DataFrame] | None:
+    """The sweep picked on this page with its runs and histories, or None (and a message)."""
+    sweep = pick_sweep(uri, key)
+    if sweep is None:
+        return None
+    runs, histories = load(uri, sweep)
+    if runs["run_id"].isna().all():
+        no_runs_message(sweep.name)
+        return None
+    return sweep, runs, histories
+
+
+def no_runs_message(sweep_name: str) -> None:
+    st.info(
+        f"No runs recorded for sweep **{sweep_name}** yet. Start it with "
+        f"`platform sweep {sweep_name}` (or try `platform sweep smoke`)."
+    )
+
+
+def pick_run(uri: str, page: str, **selectbox) -> str | None:
+    """A run of the sweep picked on this page (its id), or None (and a message)."""
+    chosen = chosen_sweep(uri, f"{page}_sweep")
+    if chosen is None:
+        return None
+    runs = chosen[1].dropna(subset=["run_id"]).drop_duplicates("run_id")
+    labels = {run_label(r): r.run_id for r in runs.itertuples()}
+    return labels[st.selectbox("Run", list(labels), **selectbox)]
+
+
+def run_label(row) -> str:
+    return f"{row.part}/{row.variant} seed {row.seed} ({row.status.lower()}) {row.run_id[:8]}"

@@ -1,0 +1,48 @@
+"""The ``platform`` command.
+
+Each sub-command lives in a module of this package that registers its own arguments
+(``register(sub, tasks, protocols)``) and the function that runs it; `COMMANDS` is the table of
+those modules, so a new command is one new module and one line here. Options several commands
+share are defined once, in `swarmcomm.cli.options`.
+"""
+
+import argparse
+import sys
+
+from swarmcomm.cli import archives, demo, reproduce, servers, sweeps, training, tune
+from swarmcomm.plugins import PluginError
+from swarmcomm.protocols import available_protocols
+from swarmcomm.runs.stopping import SignalStop
+from swarmcomm.tasks import available_tasks
+
+# In the order `platform --help` lists them.
+COMMANDS = (demo, sweeps, training, archives, tune, reproduce, servers)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command; loads the installed plugins (their tasks are choices)."""
+    parser = argparse.ArgumentParser(prog="platform", description="The ``platform`` command.")
+    tasks, protocols = sorted(available_tasks()), list(available_protocols())
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in COMMANDS:
+        module.register(sub, tasks, protocols)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``platform ARGV``: 0 on success, 1 when cells failed, 2 for a usage or input error
+    (one line on stderr), and a stopped command's own code (130 for Ctrl-C, 143 for SIGTERM)."""
+    try:
+        parser = build_parser()
+    except PluginError as error:
+        print(f"platform: error: {error}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, PluginError) as error:
+        print(f"platform {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except SignalStop as stop:
+        print(f"platform {args.command}: {stop}; {stop.hint}", file=sys.stderr)
+        return stop.exit_code

@@ -1,0 +1,5 @@
+import sys
+
+from swarmcomm.cli import main
+
+sys.exit(main())

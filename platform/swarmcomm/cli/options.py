@@ -1,0 +1,145 @@
+"""Options shared by several commands, each defined once."""
+
+import argparse
+import dataclasses
+import types
+from typing import get_type_hints
+
+from swarmcomm.learn import BUDGETS, TrainConfig
+from swarmcomm.learn.config import field_docs
+from swarmcomm.learn.devices import PLACEMENT_FIELDS, check_device_name
+
+
+def positive_int(text: str) -> int:
+    """An argument type: an integer >= 1."""
+    return _int_at_least(text, 1)
+
+
+def non_negative_int(text: str) -> int:
+    """An argument type: an integer >= 0."""
+    return _int_at_least(text, 0)
+
+
+def _int_at_least(text: str, least: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be >= {least}, got {value}")
+    return value
+
+
+def device_name(text: str) -> str:
+    """An argument type: a device name (`swarmcomm.learn.devices`)."""
+    try:
+        check_device_name(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def agents_list(text: str) -> list[int]:
+    """``"5,10,20"`` -> ``[5, 10, 20]``; swarm sizes must be >= 1."""
+    try:
+        agents = [int(a) for a in text.split(",") if a.strip()]
+    except ValueError:
+        raise ValueError(f"--agents must be comma-separated integers, got {text!r}") from None
+    if not agents or min(agents) < 1:
+        raise ValueError(f"--agents must list swarm sizes >= 1, got {text!r}")
+    return agents
+
+
+def add_tracking_uri(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    parser.add_argument(
+        "--tracking-uri", help=help or "MLflow tracking URI (default: results/mlflow.db)"
+    )
+
+
+def add_experiment(parser: argparse.ArgumentParser, default: str = "sweeps") -> None:
+    parser.add_argument("--experiment", default=default, help="MLflow experiment name")
+
+
+def add_budget(
+    parser: argparse.ArgumentParser, default: str | None = None, help: str | None = None
+) -> None:
+    parser.add_argument("--budget", choices=list(BUDGETS), default=default, help=help)
+
+
+def add_seeds(parser: argparse.ArgumentParser, default: int | None = None, help=None) -> None:
+    parser.add_argument("--seeds", type=positive_int, default=default, help=help)
+
+
+def add_store(parser: argparse.ArgumentParser, experiment: str = "sweeps") -> None:
+    """``--tracking-uri`` and ``--experiment``: which record a command reads or writes."""
+    add_tracking_uri(parser)
+    add_experiment(parser, experiment)
+
+
+def add_sweep_selection(parser: argparse.ArgumentParser) -> None:
+    """``--seeds`` and ``--budget``: which recorded invocation of a sweep is meant."""
+    add_seeds(parser, help="seeds per variant (default: the file's)")
+    add_budget(parser)
+
+
+def add_placement(parser: argparse.ArgumentParser, gpus_per_cell: bool = False) -> None:
+    """``--device`` and ``--rollout-device`` (and, for sweeps, ``--gpus-per-cell``)."""
+    docs = field_docs(TrainConfig)
+    parser.add_argument("--device", type=device_name, help=docs["device"])
+    parser.add_argument("--rollout-device", type=device_name, help=docs["rollout_device"])
+    if gpus_per_cell:
+        parser.add_argument(
+            "--gpus-per-cell",
+            type=float,
+            default=0.0,
+            help="with --backend ray: the share of a GPU each cell asks for, e.g. 0.25",
+        )
+
+
+def add_backend(parser: argparse.ArgumentParser) -> None:
+    """Where a sweep's cells train: ``--workers``, ``--backend``, ``--ray-address``."""
+    parser.add_argument("--workers", type=positive_int, help="parallel cells (default: cores)")
+    parser.add_argument("--backend", choices=["local", "ray"], default="local")
+    parser.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray)")
+    parser.add_argument(
+        "--retries", type=non_negative_int, default=2, help="reruns of a failed cell"
+    )
+
+
+def add_config_fields(
+    parser: argparse.ArgumentParser, choices: dict[str, list[str]], skip: tuple[str, ...] = ()
+) -> None:
+    """One flag per `TrainConfig` field (``n_envs`` -> ``--n-envs``), typed by the field and
+    described by its documentation; none has a default, so an absent flag leaves the field to
+    the budget or to TrainConfig. ``choices`` restricts named fields (task, protocol)."""
+    group = parser.add_argument_group(
+        "config", "TrainConfig fields (default: the budget's value, else the one shown)"
+    )
+    docs = field_docs(TrainConfig)
+    hints = get_type_hints(TrainConfig)
+    for field in dataclasses.fields(TrainConfig):
+        if field.name in skip or field.name in PLACEMENT_FIELDS:
+            continue
+        flag = "--" + field.name.replace("_", "-")
+        help = f"{docs[field.name]} (default: {field.default})"
+        kind = hints[field.name]
+        if kind is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help)
+        elif field.name in choices:
+            group.add_argument(flag, choices=choices[field.name], help=help)
+        else:
+            group.add_argument(flag, type=_flag_type(field.name, kind), help=help)
+
+
+def config_overrides(args: argparse.Namespace) -> dict:
+    """The `TrainConfig` fields given on the command line (see `add_config_fields`)."""
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    return {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+
+
+def _flag_type(name: str, kind: type):
+    if kind is int:
+        return positive_int if name not in ("seed",) else non_negative_int
+    if isinstance(kind, types.UnionType):
+        raise TypeError(f"TrainConfig.{name}: a flag needs one type, got {kind}")
+    return kind

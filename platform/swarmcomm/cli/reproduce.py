@@ -1,0 +1,77 @@
+"""``platform reproduce``: the paper's grid, its evaluations, figures and report."""
+
+import argparse
+from pathlib import Path
+
+from swarmcomm.cli.options import (
+    add_backend,
+    add_budget,
+    add_placement,
+    add_seeds,
+    add_store,
+    agents_list,
+    positive_int,
+)
+from swarmcomm.cli.progress import make_sweep_display
+
+
+def register(sub, tasks: list[str], protocols: list[str]) -> None:
+    reproduce = sub.add_parser(
+        "reproduce", help="the paper's grid: sweeps, swarm-size evaluations, figures, report"
+    )
+    add_budget(reproduce, default="quick")
+    add_seeds(reproduce, default=8, help="seeds per variant")
+    add_backend(reproduce)
+    reproduce.add_argument("--agents", default="5,10,20,40", help="swarm sizes to evaluate")
+    reproduce.add_argument(
+        "--episodes", type=positive_int, default=10, help="episodes per swarm size"
+    )
+    reproduce.add_argument("--report", default="REPRODUCTION.md", help="the report to rewrite")
+    reproduce.add_argument("--figures", help="folder (default: results/figures)")
+    reproduce.add_argument(
+        "--no-train", action="store_true", help="write up what the store holds; train nothing"
+    )
+    reproduce.add_argument(
+        "--supplement",
+        action="append",
+        default=[],
+        metavar="SWEEP",
+        help="also train and report this sweep, at its file's settings (repeatable)",
+    )
+    reproduce.add_argument(
+        "--force",
+        action="store_true",
+        help="rewrite results even from a store with fewer finished runs than the report shows",
+    )
+    add_store(reproduce)
+    add_placement(reproduce, gpus_per_cell=True)
+    reproduce.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarmcomm.reproduce import Options, reproduce
+
+    options = Options(
+        budget=args.budget,
+        seeds=args.seeds,
+        workers=args.workers,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        sizes=agents_list(args.agents),
+        episodes=args.episodes,
+        report=Path(args.report),
+        figures=Path(args.figures) if args.figures else None,
+        tracking_uri=args.tracking_uri,
+        experiment=args.experiment,
+        retries=args.retries,
+        train=not args.no_train,
+        supplements=args.supplement,
+        force=args.force,
+        device=args.device,
+        rollout_device=args.rollout_device,
+        gpus_per_cell=args.gpus_per_cell,
+    )
+    with make_sweep_display() as show:  # its total follows the sweep being run
+        path = reproduce(options, show, log=show.print)
+    print(path)
+    return 0

@@ -1,0 +1,96 @@
+"""``platform ui`` and ``dashboard``: the MLflow browser and the Streamlit dashboard."""
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from swarmcomm.cli.options import add_tracking_uri
+from swarmcomm.cli.serve import serve
+
+
+def register(sub, tasks: list[str], protocols: list[str]) -> None:
+    ui = sub.add_parser("ui", help="the MLflow UI on the results store")
+    ui.add_argument("--port", type=int, default=5000)
+    ui.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback only)")
+    add_tracking_uri(ui)
+    ui.set_defaults(func=run_ui)
+
+    dashboard = sub.add_parser("dashboard", help="the Streamlit results dashboard")
+    dashboard.add_argument("--port", type=int, default=8501)
+    dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
+    add_tracking_uri(dashboard)
+    dashboard.set_defaults(func=run_dashboard)
+
+
+PLATFORM_EXPERIMENTS = ("sweeps", "swarmcomm", "tuning")
+
+
+def run_ui(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.tracking import experiment_id, open_store
+
+    client = open_store(args.tracking_uri)  # creates the local store when missing
+    uri = client.tracking_uri
+    ours = [e for e in client.search_experiments() if e.name in PLATFORM_EXPERIMENTS]
+    for experiment in ours:  # stores written before experiments had a kind
+        experiment_id(client, experiment.name)
+    command = [
+        sys.executable,
+        "-m",
+        "mlflow",
+        "ui",
+        "--backend-store-uri",
+        uri,
+        "--host",
+        args.host,
+        "--port",
+        str(args.port),
+        "--workers",
+        "1",
+    ]
+    # A browser of runs needs no background job workers.
+    env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
+    print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    for experiment in ours:  # MLflow 3 opens its GenAI view unless the address asks for runs
+        print(
+            f"  {experiment.name}: http://{args.host}:{args.port}/#/experiments/"
+            f"{experiment.experiment_id}?workflowType=machine_learning",
+            flush=True,
+        )
+    return serve(command, env)
+
+
+DASHBOARD_APP = Path(__file__).resolve().parents[3] / "dashboards" / "app.py"
+# Streamlit runs the app's script when the first browser connects; the modules it imports are
+# imported once per server. Importing them before the server starts makes the first view fast.
+DASHBOARD_PRELOAD = (
+    "import sys; import swarmcomm.analysis, swarmcomm.analysis.figures, "
+    "swarmcomm.runs.invocations, plotly.graph_objects, streamlit; "
+    "from streamlit.web.cli import main; sys.argv[0] = 'streamlit'; sys.exit(main())"
+)
+
+
+def run_dashboard(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.tracking import open_store
+
+    uri = args.tracking_uri or open_store().tracking_uri
+    command = [
+        sys.executable,
+        "-c",
+        DASHBOARD_PRELOAD,
+        "run",
+        str(DASHBOARD_APP),
+        "--server.address",
+        args.host,
+        "--server.port",
+        str(args.port),
+        "--server.headless",
+        "true",
+        "--browser.gatherUsageStats",
+        "false",
+        "--",
+        "--tracking-uri",
+        uri,
+    ]
+    print(f"dashboard on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)
+    return serve(command)

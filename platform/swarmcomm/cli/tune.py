@@ -1,0 +1,65 @@
+"""``platform tune``: Optuna over the TRPO hyperparameters."""
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+from swarmcomm.cli.options import add_budget, add_tracking_uri, device_name, positive_int
+
+
+def register(sub, tasks: list[str], protocols: list[str]) -> None:
+    tune = sub.add_parser("tune", help="Optuna over the TRPO hyperparameters")
+    tune.add_argument("task", choices=tasks)
+    tune.add_argument("--protocol", required=True, choices=protocols)
+    tune.add_argument("--history", type=positive_int, default=2)
+    tune.add_argument("--trials", type=positive_int, default=20)
+    tune.add_argument(
+        "--storage", help="Optuna storage URL or journal file (default: results/optuna-journal.log)"
+    )
+    tune.add_argument("--workers", type=positive_int, default=1)
+    tune.add_argument("--study", help="study name (default: TASK-PROTOCOL-hH-BUDGET)")
+    add_budget(tune, default="quick")
+    tune.add_argument(
+        "--export", metavar="FILE", help="write the best parameters as an experiment file"
+    )
+    add_tracking_uri(tune)
+    tune.add_argument(
+        "--device", type=device_name, help="where trials learn (default: auto = CUDA if any)"
+    )
+    tune.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarmcomm.runs import tune
+
+    study = tune.tune(
+        args.task,
+        args.protocol,
+        args.history,
+        args.trials,
+        args.storage,
+        args.workers,
+        args.study,
+        args.budget,
+        args.tracking_uri,
+        args.device,
+    )
+    states = Counter(t.state.name for t in study.trials)
+    print(
+        f"study {study.study_name}: "
+        + ", ".join(f"{k.lower()} {v}" for k, v in sorted(states.items()))
+    )
+    completed = [t for t in study.trials if t.state.name == "COMPLETE"]
+    if completed:
+        print(
+            f"best trial {study.best_trial.number}: return {study.best_value:.1f} "
+            f"{study.best_trial.params}"
+        )
+        if args.export:
+            path = tune.export_best(
+                study, Path(args.export), args.task, args.protocol, args.history, args.budget
+            )
+            print(f"wrote {path}")
+    elif args.export:
+        raise ValueError("no completed trial yet: nothing to export")
+    return 0
