@@ -12,6 +12,7 @@ import pytest
 from swarmcomm import plugins
 from swarmcomm.cli import main
 from swarmcomm.learn import TrainConfig
+from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep
 from swarmcomm.runs.sweep import cell_states, run_sweep
@@ -33,6 +34,7 @@ def test_the_installed_entry_points_are_read_once_per_process(monkeypatch):
     for seed in range(20):
         TrainConfig(task="link", protocol="2dsp", seed=seed)
     load_sweep("paper")
+    SCRIPTED_CONTROLLERS.lookup("chain")
     assert sorted(r["group"] for r in reads) == sorted(plugins.GROUPS)
 
 
@@ -157,7 +159,7 @@ class OnlyInThisProcess(TaskBase):
 def task_only_here():
     register_task(OnlyInThisProcess)
     yield OnlyInThisProcess.name
-    TASKS.pop(OnlyInThisProcess.name)
+    TASKS.unregister(OnlyInThisProcess.name)
 
 
 def test_a_cell_failing_before_its_run_exists_is_recorded_with_its_reason(
@@ -194,3 +196,43 @@ def test_a_cell_failing_before_its_run_exists_is_recorded_with_its_reason(
     out = capsys.readouterr().out
     assert "failed 1" in out
     assert "why here/default seed 0 failed: ValueError: unknown task 'only-here'" in out
+
+
+def test_a_scripted_controller_from_an_installed_package(tmp_path):
+    """The ``swarmcomm.controllers`` entry-point group: a package's controller class is a
+    ``--controller`` choice of ``platform evaluate`` and drives the robots."""
+    site = tmp_path / "site"
+    (site / "spin_plugin-0.1.dist-info").mkdir(parents=True)
+    (site / "spin_plugin-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: spin-plugin\nVersion: 0.1\n"
+    )
+    (site / "spin_plugin-0.1.dist-info" / "entry_points.txt").write_text(
+        "[swarmcomm.controllers]\nspin = spin_controller:Spin\n"
+    )
+    (site / "spin_controller.py").write_text(
+        "import numpy as np\n\n"
+        "class Spin:\n"
+        "    task = 'edge'\n\n"
+        "    def __init__(self, env):\n"
+        "        self.shape = (env.n_envs, env.n_agents, 2)\n\n"
+        "    def __call__(self, obs):\n"
+        "        return np.tile(np.array([1.0, -1.0], dtype=np.float32), self.shape[:2] + (1,))\n"
+    )
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
+    )
+    args = [
+        "evaluate",
+        "--controller",
+        "spin",
+        "--task",
+        "edge",
+        "--agents",
+        "4",
+        "--episodes",
+        "1",
+    ]
+    result = platform(env, *args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    header, row = result.stdout.strip().splitlines()
+    assert header.split()[:2] == ["agents", "return_mean"] and row.split()[0] == "4"

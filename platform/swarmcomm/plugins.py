@@ -1,47 +1,107 @@
-"""Tasks and protocols from other packages: entry points, and modules an experiment file names.
+"""Named registries, and what other packages add to them: entry points, and the modules an
+experiment file names.
 
-A package extends swarmcomm without editing it by declaring entry points in its
-``pyproject.toml``::
+Tasks, protocols and scripted controllers each live in a `Registry`: name -> item. A package
+extends swarmcomm without editing it by declaring entry points in its ``pyproject.toml``::
 
     [project.entry-points."swarmcomm.tasks"]
     rendezvous = "my_swarm.rendezvous"            # a module that registers on import
     [project.entry-points."swarmcomm.protocols"]
     nearest = "my_swarm.nearest"
+    [project.entry-points."swarmcomm.controllers"]
+    circle = "my_swarm.circle:CircleController"   # or the object itself
 
 An entry point names a module whose import registers (the `protocol` and `register_task`
-decorators), or an object: a `Protocol`, a task, or a task class (instantiated). `load_plugins` runs
-before every registry lookup, so each process that builds an environment (sweep and Ray workers,
-the dashboard, the CLI) sees the same tasks and protocols. The installed entry points are read
-once per process: a package installed later is seen by processes started after it.
+decorators), or an object the registry turns into an item (a `Protocol`, a task or a task class,
+a controller class). A registry loads its group's entry points before its first lookup, so each
+process that builds an environment (sweep and Ray workers, the dashboard, the CLI) sees the same
+items. The installed entry points are read once per process: a package installed later is seen
+by processes started after it.
 """
 
 import functools
 import importlib
 import inspect
 import sys
+from collections.abc import Callable, Iterator, Mapping
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
+from typing import Generic, TypeVar
 
-GROUPS = ("swarmcomm.tasks", "swarmcomm.protocols")
-_loaded: set[tuple[str, str]] = set()  # (group, entry point name) loaded in this process
+GROUPS = ("swarmcomm.tasks", "swarmcomm.protocols", "swarmcomm.controllers")
+T = TypeVar("T")
 
 
 class PluginError(RuntimeError):
     """A plugin that cannot be loaded; the message names it and its source."""
 
 
-def load_plugins() -> None:
-    """Import every installed plugin once per process (idempotent, re-entrant)."""
-    for group in GROUPS:
-        for point in _installed(group):
-            if (group, point.name) in _loaded:
+class Registry(Mapping[str, T], Generic[T]):
+    """Items of one kind by name, those of the entry-point group ``group`` included.
+
+    ``coerce`` turns what an entry point names (other than a module) into an item, or returns
+    None when it is not one. Looking an item up (``registry[name]``, `lookup`, iterating) loads
+    the group first; `register` adds an item, once per name.
+    """
+
+    def __init__(self, kind: str, group: str, coerce: Callable[[object], T | None]) -> None:
+        self.kind = kind  # "task", "protocol", ...: how messages name an item
+        self.group = group
+        self._coerce = coerce
+        self._items: dict[str, T] = {}
+        self._loaded: set[str] = set()  # entry point names loaded in this process
+
+    def register(self, name: str, item: T) -> T:
+        if name in self._items:
+            raise ValueError(f"{self.kind} {name!r} is already registered")
+        self._items[name] = item
+        return item
+
+    def unregister(self, name: str) -> T:
+        return self._items.pop(name)
+
+    def lookup(self, name: str) -> T:
+        """The item ``name``, built-in or from an installed plugin (ValueError if unknown)."""
+        self.load_plugins()
+        if name not in self._items:
+            raise ValueError(f"unknown {self.kind} {name!r}; allowed: {', '.join(self._items)}")
+        return self._items[name]
+
+    def __getitem__(self, name: str) -> T:
+        self.load_plugins()
+        return self._items[name]
+
+    def __iter__(self) -> Iterator[str]:
+        self.load_plugins()
+        return iter(dict(self._items))
+
+    def __len__(self) -> int:
+        self.load_plugins()
+        return len(self._items)
+
+    def load_plugins(self) -> None:
+        """Import the group's installed plugins once per process (idempotent, re-entrant)."""
+        for point in _installed(self.group):
+            if point.name in self._loaded:
                 continue
-            _loaded.add((group, point.name))  # before loading: a plugin may look names up
+            self._loaded.add(point.name)  # before loading: a plugin may look names up
             try:
-                _register(group, point, _load(group, point))
+                self._register_loaded(point, _load(self.group, point))
             except PluginError:
-                _loaded.discard((group, point.name))  # the next lookup says so again
+                self._loaded.discard(point.name)  # the next lookup says so again
                 raise
+
+    def _register_loaded(self, point: EntryPoint, loaded: object) -> None:
+        if inspect.ismodule(loaded):
+            return  # it registered itself on import
+        item = self._coerce(loaded)
+        if item is None:
+            raise PluginError(
+                f"plugin {point.name!r}: {point.value!r} is not a module or a {self.kind}"
+            )
+        name = getattr(item, "name", point.name)
+        if name not in self._items:
+            self.register(name, item)
 
 
 @functools.cache
@@ -60,27 +120,6 @@ def _load(group: str, point: EntryPoint) -> object:
             f"plugin {point.name!r} ({group} = {point.value!r}) failed to load: "
             f"{type(error).__name__}: {error}"
         ) from error
-
-
-def _register(group: str, point: EntryPoint, loaded: object) -> None:
-    """Register an object an entry point names (a module registered itself on import)."""
-    if inspect.ismodule(loaded):
-        return
-    if group == "swarmcomm.protocols":
-        from swarmcomm.protocols.registry import PROTOCOLS, Protocol, register_protocol
-
-        if not isinstance(loaded, Protocol):
-            raise PluginError(f"plugin {point.name!r}: {point.value!r} is not a module or Protocol")
-        if loaded.name not in PROTOCOLS:
-            register_protocol(loaded)
-        return
-    from swarmcomm.tasks.registry import TASKS, register_task
-
-    task = loaded() if inspect.isclass(loaded) else loaded
-    if not hasattr(task, "reward") or not hasattr(task, "name"):
-        raise PluginError(f"plugin {point.name!r}: {point.value!r} is not a module or a task")
-    if task.name not in TASKS:
-        register_task(task)
 
 
 def import_modules(modules: tuple[str, ...], search_path: tuple[str, ...] = ()) -> None:

@@ -10,10 +10,13 @@ can form. A learnt policy should be compared with this, not with 500 (the reward
 from the first step).
 """
 
+import inspect
+
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from swarmcomm.env import SwarmEnv
+from swarmcomm.plugins import Registry
 
 ARRIVED = 0.005  # m: a robot this close to its slot stops
 SLOWDOWN = 0.035  # m: within this distance the robot slows (one control step at top speed)
@@ -88,8 +91,15 @@ class ChainController:
             self._assigned[arena, robots] = True
 
 
-# Scripted controllers by name (``platform evaluate --controller NAME``), each solving one task.
-SCRIPTED_CONTROLLERS: dict[str, type] = {"chain": ChainController}
+# Scripted controllers by name (``platform evaluate --controller NAME``), each solving one task;
+# a plugin adds more through the ``swarmcomm.controllers`` entry-point group (a class taking the
+# environment, with a ``task`` attribute, registered under the entry point's name).
+SCRIPTED_CONTROLLERS: Registry[type] = Registry(
+    "controller",
+    "swarmcomm.controllers",
+    coerce=lambda loaded: loaded if inspect.isclass(loaded) and hasattr(loaded, "task") else None,
+)
+SCRIPTED_CONTROLLERS.register("chain", ChainController)
 
 
 def scripted_controllers(task: str) -> dict[str, type]:

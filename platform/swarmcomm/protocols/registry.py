@@ -10,7 +10,8 @@ Every protocol is a module of its own that registers itself with the `protocol` 
         ...
 
 The built-in modules are imported by `swarmcomm.protocols`; a user's package adds more through the
-``swarmcomm.protocols`` entry-point group (see `swarmcomm.plugins`), loaded before any lookup.
+``swarmcomm.protocols`` entry-point group (see `swarmcomm.plugins.Registry`), loaded before the
+first lookup.
 """
 
 from collections.abc import Callable
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmcomm.plugins import Registry
 from swarmcomm.sim.scene import Scene
 
 
@@ -69,15 +71,16 @@ class Protocol:
         return self.points > 0
 
 
-PROTOCOLS: dict[str, Protocol] = {}
+PROTOCOLS: Registry[Protocol] = Registry(
+    "protocol",
+    "swarmcomm.protocols",
+    coerce=lambda loaded: loaded if isinstance(loaded, Protocol) else None,
+)
 
 
 def register_protocol(protocol: Protocol) -> Protocol:
     """Add ``protocol`` under its name; a name is registered once."""
-    if protocol.name in PROTOCOLS:
-        raise ValueError(f"protocol {protocol.name!r} is already registered")
-    PROTOCOLS[protocol.name] = protocol
-    return protocol
+    return PROTOCOLS.register(protocol.name, protocol)
 
 
 def protocol(
@@ -94,15 +97,9 @@ def protocol(
 
 def get_protocol(name: str) -> Protocol:
     """The protocol ``name``, built-in or from an installed plugin."""
-    protocols = available_protocols()
-    if name not in protocols:
-        raise ValueError(f"unknown protocol {name!r}; allowed: {', '.join(protocols)}")
-    return protocols[name]
+    return PROTOCOLS.lookup(name)
 
 
-def available_protocols() -> dict[str, Protocol]:
+def available_protocols() -> Registry[Protocol]:
     """Every registered protocol by name, the plugins' included."""
-    from swarmcomm.plugins import load_plugins  # the plugins import this module
-
-    load_plugins()
     return PROTOCOLS

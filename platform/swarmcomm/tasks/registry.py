@@ -20,6 +20,7 @@ dashboard, the exports, the report and the renderer read `Task.metrics` and `Tas
 name a task.
 """
 
+import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol as Interface
@@ -27,6 +28,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from swarmcomm.plugins import Registry
 from swarmcomm.sim.scene import Scene
 
 Color = tuple[int, int, int]
@@ -118,7 +120,12 @@ def metric_names(task: Task) -> tuple[str, ...]:
     return tuple(metric.name for metric in task.metrics)
 
 
-TASKS: dict[str, Task] = {}
+def _task_from_entry_point(loaded: object) -> "Task | None":
+    task = loaded() if inspect.isclass(loaded) else loaded
+    return task if hasattr(task, "reward") and hasattr(task, "name") else None
+
+
+TASKS: Registry[Task] = Registry("task", "swarmcomm.tasks", coerce=_task_from_entry_point)
 T = TypeVar("T")
 
 
@@ -130,25 +137,17 @@ def register_task(task: T) -> T:
     instance = task() if isinstance(task, type) else task
     if not instance.name:
         raise ValueError(f"task {task!r} has no name")
-    if instance.name in TASKS:
-        raise ValueError(f"task {instance.name!r} is already registered")
-    TASKS[instance.name] = instance
+    TASKS.register(instance.name, instance)
     return task
 
 
 def get_task(name: str) -> Task:
     """The task ``name``, built-in or from an installed plugin."""
-    tasks = available_tasks()
-    if name not in tasks:
-        raise ValueError(f"unknown task {name!r}; allowed: {', '.join(tasks)}")
-    return tasks[name]
+    return TASKS.lookup(name)
 
 
-def available_tasks() -> dict[str, Task]:
+def available_tasks() -> Registry[Task]:
     """Every registered task by name, the plugins' included."""
-    from swarmcomm.plugins import load_plugins  # the plugins import this module
-
-    load_plugins()
     return TASKS
 
 
