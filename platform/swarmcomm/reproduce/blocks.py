@@ -1,0 +1,198 @@
+"""The report's generated blocks: the grid's setup, final tables, claims and swarm sizes; each
+supplement's table and claims; an ablation's table and its task's reference controllers."""
+
+import time
+
+import pandas as pd
+
+from swarmcomm.analysis import final_values, metric_histories
+from swarmcomm.analysis.claims import Claim
+from swarmcomm.analysis.report import (
+    ablation_table,
+    beats_random_everywhere,
+    bounds_table,
+    claims_table,
+    config_changes,
+    duration,
+    final_table,
+    swarm_size_table,
+)
+from swarmcomm.learn import TrainConfig, evaluate_random
+from swarmcomm.learn.evaluate import evaluate_scripted
+from swarmcomm.learn.scripted import scripted_controllers
+from swarmcomm.reproduce.pipeline import (
+    Context,
+    evaluate_sizes,
+    evaluated_rows,
+    final_frames,
+    part_task,
+    part_variants,
+)
+from swarmcomm.runs.registry import Sweep, unique_cells
+
+Sizes = dict[str, pd.DataFrame]  # task -> evaluation rows
+
+
+def grid_blocks(
+    ctx: Context, sweep: Sweep, runs: pd.DataFrame, trained: Sizes, random: Sizes
+) -> dict[str, str]:
+    """The grid's generated blocks, by name: setup, ``final-PART``, claims, ``sizes-TASK``."""
+    finals = final_frames(ctx, runs, sorted({cell.config.task for cell in sweep.cells}))
+    blocks = {"setup": setup_text(ctx, sweep, runs)}
+    for part in sweep.parts:
+        blocks[f"final-{part}"] = final_table(
+            finals, part, part_variants(sweep, part), part_task(sweep, part)
+        )
+    blocks["claims"] = claims_table(ctx.spec.claims(lambda metric: finals.get(metric)))
+    blocks.update(sizes_blocks(trained, random))
+    return blocks
+
+
+def sizes_blocks(trained: Sizes, random: Sizes, sweep: str | None = None) -> dict[str, str]:
+    """Per task, the swarm-size table and its verdict: block ``sizes-TASK`` (the grid's) or,
+    for a supplementary sweep, ``sizes-SWEEP`` (``sizes-SWEEP-TASK`` with several tasks)."""
+    blocks = {}
+    for task, frame in trained.items():
+        verdict = "supported" if beats_random_everywhere(frame, random[task]) else "not supported"
+        name = f"sizes-{task}" if sweep is None else f"sizes-{sweep}"
+        if sweep is not None and len(trained) > 1:
+            name += f"-{task}"
+        blocks[name] = (
+            swarm_size_table(frame, random[task], task)
+            + f"\n\nA policy trained with 10 robots beats random actions on every size: "
+            f'**{verdict}** ("beats random": the lower end of the bootstrap 95 % CI of the '
+            f"mean return over seeds lies above the random return)."
+        )
+    return blocks
+
+
+def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]]) -> dict:
+    """Per supplementary sweep (and its runs): its settings, final table and the claims it can
+    test, and, for a sweep that includes an evaluated panel (``link-panel``), that panel's
+    swarm-size table.
+
+    A sweep with a ``baseline`` (an ablation) gets the ablation table instead: every arm next
+    to the baseline, with each run's mean actions on fresh placements, plus the reference
+    controllers (scripted chain, random actions) of its task.
+    """
+    blocks = {}
+    for sweep, runs in supplements:
+        config = sweep.cells[0].config
+        finals = final_frames(ctx, runs, list(dict.fromkeys(c.config.task for c in sweep.cells)))
+        lines = [
+            f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
+            f"{config.episodes_per_iter} episodes, finished runs: "
+            f"{runs.run_id.notna().sum()} of {len(unique_cells(sweep))}.",
+            "",
+        ]
+        if sweep.baseline:
+            blocks[f"ablation-{sweep.name}"] = "\n".join(
+                lines + [ablation_block(ctx, sweep, runs, finals)]
+            )
+            if scripted_controllers(config.task):
+                blocks[f"bounds-{sweep.name}"] = bounds_block(ctx, config)
+            continue
+        for part in sweep.parts:
+            variants = part_variants(sweep, part)
+            lines.append(final_table(finals, part, variants, part_task(sweep, part)))
+        claims = supplement_claims(finals, sweep.parts, ctx.spec)
+        if claims:
+            lines += ["", claims_table(claims)]
+        blocks[f"final-{sweep.name}"] = "\n".join(lines)
+        if any(part in sweep.parts for part, _ in ctx.spec.size_cells):
+            ctx.log(f"  {sweep.name}: swarm sizes {ctx.options.sizes}")
+            trained, random = evaluate_sizes(ctx, sweep, runs.dropna(subset=["run_id"]))
+            blocks.update(sizes_blocks(trained, random, sweep.name))
+    return blocks
+
+
+def supplement_claims(
+    finals: dict[str, pd.DataFrame], parts: tuple[str, ...], spec=None
+) -> list[Claim]:
+    """The specification's claims about those of ``parts`` that are its panels (a supplement
+    that includes, e.g., ``link-obs`` at other settings), and its other claims (2dsp vs 1d / 2d)
+    for the other parts."""
+    from swarmcomm.reproduce.spec import PAPER
+
+    spec = spec or PAPER
+    grid = [c for c in spec.claims(lambda metric: finals.get(metric)) if c.panel in parts]
+    panels = {c.panel for c in grid}
+    others = [
+        claim
+        for part in parts
+        if part not in panels
+        for claim in spec.other_claims(finals["return_mean"], part)
+    ]
+    return grid + others
+
+
+def ablation_block(
+    ctx: Context, sweep: Sweep, runs: pd.DataFrame, finals: dict[str, pd.DataFrame]
+) -> str:
+    """The ablation table of a sweep with a baseline (see `ablation_table`)."""
+    configs = {cell.variant: cell.config.to_dict() for cell in sweep.cells if cell.seed == 0}
+    baseline = configs[sweep.baseline]
+    changes = {variant: config_changes(c, baseline) for variant, c in configs.items()}
+    diagnostics = ("explained_variance", "policy_std")
+    ids = list(runs["run_id"].dropna())
+    extra = metric_histories(ctx.client, ids, diagnostics)
+    extra = pd.concat([ctx.histories, extra], ignore_index=True)
+    for metric in diagnostics:
+        finals[metric] = final_values(runs, extra, metric)
+    rows = []
+    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    episodes = max(ctx.options.episodes, ctx.spec.ablation_episodes)
+    for cell in finished.itertuples():
+        evaluated = evaluated_rows(ctx, cell.run_id, [baseline["n_agents"]], episodes)
+        rows.append({"variant": cell.variant, "seed": cell.seed, **evaluated[0]})
+    variants = part_variants(sweep, sweep.name)
+    task = baseline["task"]
+    return ablation_table(
+        finals, sweep.name, variants, sweep.baseline, changes, pd.DataFrame(rows), task
+    )
+
+
+def bounds_block(ctx: Context, config: TrainConfig) -> str:
+    """The task's scripted controllers and random actions on every evaluated swarm size."""
+    sizes = sorted({5, 10, 20, *ctx.options.sizes})
+    episodes, seed = max(ctx.options.episodes, 20), ctx.spec.eval_seed
+    rows = []
+    for name in scripted_controllers(config.task):
+        for n in sizes:
+            evaluated = evaluate_scripted(name, config, n, episodes, seed)
+            rows.append({"controller": f"scripted {name}", **evaluated})
+    for n in sizes:
+        rows.append({"controller": "random actions", **evaluate_random(config, n, episodes, seed)})
+    return (
+        bounds_table(rows, config.task)
+        + f"\n\n{episodes} episodes per row, placements from evaluation seed {seed}."
+    )
+
+
+def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
+    """Budget, seeds, cells and the measured wall time of the sweep."""
+    config, options = sweep.cells[0].config, ctx.options
+    finished = runs[runs.status == "FINISHED"].drop_duplicates("key")
+    starts, ends = [], []
+    for run_id in finished["run_id"]:
+        info = ctx.client.get_run(run_id).info
+        starts.append(info.start_time / 1000)
+        ends.append((info.end_time or info.start_time) / 1000)
+    wall = max(ends) - min(starts) if starts else float("nan")
+    compute = sum(e - s for s, e in zip(starts, ends, strict=True)) if starts else float("nan")
+    episodes = config.iterations * config.episodes_per_iter
+    return "\n".join(
+        [
+            f"- budget `{options.budget}`: {config.iterations} iterations x "
+            f"{config.episodes_per_iter} episodes of {config.episode_steps} steps "
+            f"= {episodes} episodes, {episodes * config.episode_steps * config.n_agents:,} "
+            f"robot-steps per run",
+            f"- seeds per variant: {options.seeds}; finished runs: "
+            f"{len(finished)} of {len(unique_cells(sweep))}",
+            f"- sweep wall time (first start to last end): {duration(wall)}; "
+            f"training time summed over runs: {duration(compute)}",
+            f"- final value of a run: its mean return over the last 10 iterations; swarm sizes: "
+            f"{options.episodes} episodes per size, evaluation seed {ctx.spec.eval_seed}",
+            f"- written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
+        ]
+    )

@@ -1,0 +1,248 @@
+"""The report pipeline: train the grid and its supplements, evaluate policies on other swarm
+sizes, export the figures, rewrite the report's generated blocks. Generic over a `ReportSpec`.
+
+Every step reads and writes the MLflow store only, so it resumes: finished cells are not
+trained again and policies already evaluated on a size are not evaluated again.
+"""
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.analysis import (
+    final_trend,
+    final_values,
+    learning_curves,
+    metric_histories,
+    sweep_runs,
+)
+from swarmcomm.analysis.figures import save_panels
+from swarmcomm.analysis.report import block_content, replace_blocks, task_metrics
+from swarmcomm.learn import TrainConfig, evaluate_random
+from swarmcomm.reproduce.spec import PAPER, ReportSpec
+from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.paths import results_dir
+from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
+from swarmcomm.runs.sweep import SWEEP_EXPERIMENT, run_sweep
+from swarmcomm.runs.tracking import open_store
+
+
+@dataclass
+class Options:
+    budget: str = "quick"
+    seeds: int = 8
+    workers: int | None = None
+    backend: str = "local"
+    ray_address: str | None = None
+    sizes: list[int] = field(default_factory=lambda: [5, 10, 20, 40])
+    episodes: int = 10
+    report: Path = Path("REPRODUCTION.md")
+    figures: Path | None = None  # default: results/figures
+    tracking_uri: str | None = None
+    experiment: str = SWEEP_EXPERIMENT
+    retries: int = 2
+    train: bool = True  # False: write up what the store holds, train nothing
+    supplements: list[str] = field(default_factory=list)  # more sweeps, at their files' settings
+    force: bool = False  # rewrite blocks even from a store with fewer finished runs
+    device: str | None = None  # where cells learn (default: each file's, else auto)
+    rollout_device: str | None = None
+    gpus_per_cell: float = 0.0  # with the Ray backend
+
+
+@dataclass
+class Context:
+    """What every step of one reproduction reads: the store, the options, the specification,
+    where to log, and the metric histories of every run reported (once they are read)."""
+
+    client: MlflowClient
+    options: Options
+    spec: ReportSpec = PAPER
+    log: Callable[[str], None] = print
+    histories: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+
+def reproduce(
+    options: Options,
+    show_sweep: Callable | None = None,
+    log: Callable[[str], None] = print,
+    spec: ReportSpec = PAPER,
+) -> Path:
+    """Run every step; returns the report's path.
+
+    Nothing recorded is lost: a sweep whose part of the report shows more finished runs than
+    the store holds (a fresh clone's empty store, say) keeps its blocks and figures as they are,
+    unless ``options.force``.
+    """
+    from swarmcomm.reproduce.blocks import grid_blocks, supplement_blocks
+
+    placement = (options.device, options.rollout_device)
+    sweep = load_sweep(spec.sweep, options.seeds, options.budget, *placement)
+    supplements = [load_sweep(name, None, None, *placement) for name in options.supplements]
+    ctx = Context(open_store(options.tracking_uri), options, spec, log)
+    if options.train:
+        for grid in (sweep, *supplements):
+            log(f"[1/4] sweep {grid.name}: {len(unique_cells(grid))} cells")
+            train_grid(grid, options, show_sweep)
+    text = options.report.read_text() if options.report.exists() else spec.template
+    runs = finished_only(sweep_runs(ctx.client, sweep, options.experiment))
+    write_grid = keeps_record(ctx, text, "setup", runs, sweep.name)
+    # A supplement may be cut short: report its finished runs only, never partial curves.
+    extra = []
+    for supplement in supplements:
+        supplement_runs = finished_only(sweep_runs(ctx.client, supplement, options.experiment))
+        name = f"{'ablation' if supplement.baseline else 'final'}-{supplement.name}"
+        if keeps_record(ctx, text, name, supplement_runs, supplement.name):
+            extra.append((supplement, supplement_runs))
+    if write_grid:
+        finished = runs[runs.status == "FINISHED"]
+        log(f"[2/4] swarm sizes {options.sizes}: {len(spec.size_cells)} variants x their seeds")
+        sizes = evaluate_sizes(ctx, sweep, finished)
+    all_runs = pd.concat([runs, *(r for _, r in extra)], ignore_index=True)
+    ctx.histories = metric_histories(ctx.client, list(all_runs["run_id"].dropna()))
+    figures = options.figures or results_dir() / "figures"
+    log(f"[3/4] figures -> {figures}")
+    grid_runs = runs if write_grid else runs.iloc[:0]
+    for path in export_figures(ctx, grid_runs, figures, [r for _, r in extra]):
+        log(f"  {path}")
+    log(f"[4/4] report -> {options.report}")
+    blocks = grid_blocks(ctx, sweep, runs, *sizes) if write_grid else {}
+    blocks.update(supplement_blocks(ctx, extra))
+    options.report.write_text(replace_blocks(text, blocks))
+    return options.report
+
+
+FINISHED_RUNS = re.compile(r"finished runs: (\d+) of")
+
+
+def keeps_record(
+    ctx: Context, text: str, block_name: str, runs: pd.DataFrame, sweep_name: str
+) -> bool:
+    """May the report's block be rewritten from ``runs``? Not from fewer finished runs."""
+    reported = FINISHED_RUNS.search(block_content(text, block_name) or "")
+    in_store = runs.dropna(subset=["run_id"]).drop_duplicates("key").shape[0]
+    if ctx.options.force or reported is None or in_store >= int(reported.group(1)):
+        return True
+    ctx.log(
+        f"  keeping the report's {sweep_name} results: the store holds {in_store} finished runs "
+        f"of it, the report shows {reported.group(1)} (--force rewrites them)"
+    )
+    return False
+
+
+def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
+    from swarmcomm.runs.executors import make_executor
+
+    executor = make_executor(
+        options.backend, options.ray_address, options.workers, options.gpus_per_cell
+    )
+    try:
+        counts = run_sweep(
+            sweep, executor, options.tracking_uri, options.experiment, options.retries, show_sweep
+        )
+    finally:
+        executor.shutdown()
+    if counts["failed"]:
+        # The report is still written from what finished; the failed cells show as fewer seeds.
+        print(f"warning: {counts['failed']} cell(s) of {sweep.name} failed")
+
+
+def evaluate_sizes(
+    ctx: Context, sweep: Sweep, finished: pd.DataFrame
+) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+    """Per task: trained rows (variant, seed, agents, metrics) and random-action rows."""
+    configs = {cell.key: cell.config for cell in sweep.cells}
+    trained: dict[str, list[dict]] = {}
+    random: dict[str, pd.DataFrame] = {}
+    for part, variant in ctx.spec.size_cells:
+        if part not in sweep.parts:
+            continue
+        task = part_task(sweep, part)
+        cells = finished[(finished.part == part) & (finished.variant == variant)]
+        for _, cell in cells.iterrows():
+            for row in evaluated_rows(ctx, cell.run_id):
+                trained.setdefault(task, []).append(
+                    {"part": part, "variant": variant, "seed": cell.seed, **row}
+                )
+            if task not in random:
+                random[task] = random_rows(ctx, configs[cell.key])
+    return {task: pd.DataFrame(rows) for task, rows in trained.items()}, random
+
+
+def evaluated_rows(
+    ctx: Context, run_id: str, sizes: list[int] | None = None, episodes: int | None = None
+) -> list[dict[str, float]]:
+    """The run's evaluation on every size: read back from its metrics, or run now."""
+    sizes = sizes or ctx.options.sizes
+    metrics = ctx.client.get_run(run_id).data.metrics
+    if all(f"eval_return_mean_n{n}" in metrics for n in sizes):
+        rows = []
+        for n in sizes:
+            suffix = f"_n{n}"
+            row = {"agents": float(n)}
+            row.update(
+                {
+                    key.removeprefix("eval_").removesuffix(suffix): value
+                    for key, value in metrics.items()
+                    if key.startswith("eval_") and key.endswith(suffix)
+                }
+            )
+            rows.append(row)
+        return rows
+    ctx.log(f"  evaluating run {run_id} on {sizes} robots")
+    episodes = episodes or ctx.options.episodes
+    uri = ctx.options.tracking_uri
+    return runs_train.evaluate_run(run_id, sizes, episodes, uri, ctx.spec.eval_seed)
+
+
+def random_rows(ctx: Context, config: TrainConfig) -> pd.DataFrame:
+    """Uniformly random wheel commands on every size, same episodes and seed as the policies."""
+    episodes, seed = ctx.options.episodes, ctx.spec.eval_seed
+    return pd.DataFrame([evaluate_random(config, n, episodes, seed) for n in ctx.options.sizes])
+
+
+def finished_only(runs: pd.DataFrame) -> pd.DataFrame:
+    """The rows of finished runs; the others keep their cell but lose their run id."""
+    return runs.assign(run_id=runs.run_id.where(runs.status == "FINISHED"))
+
+
+def part_task(sweep: Sweep, part: str) -> str:
+    return next(cell.config.task for cell in sweep.cells if cell.sweep == part)
+
+
+def part_variants(sweep: Sweep, part: str) -> list[str]:
+    return list(dict.fromkeys(cell.variant for cell in sweep.cells if cell.sweep == part))
+
+
+def export_figures(
+    ctx: Context, runs: pd.DataFrame, out: Path, extra: list[pd.DataFrame] = ()
+) -> list[Path]:
+    """Each panel, and all of the grid's side by side, as PNG and SVG; the curves and finals as
+    CSV. ``extra``: supplementary sweeps' runs, one figure per sweep. A sweep without finished
+    runs writes nothing (a committed figure is never replaced by an empty one)."""
+    written = []
+    curves = learning_curves(runs, ctx.histories)
+    panels = [curves, *(learning_curves(e, ctx.histories) for e in extra)]
+    for part_curves in panels:
+        for part in dict.fromkeys(part_curves["part"]):
+            for suffix in ("png", "svg"):
+                panel = part_curves[part_curves.part == part]
+                written.append(save_panels(panel, out / f"{part}.{suffix}"))
+    if not curves.empty:
+        name = ctx.spec.sweep
+        written.append(save_panels(curves, out / f"{name}.png"))
+        curves.to_csv(out / f"{name}-curves.csv", index=False)
+        final_values(runs, ctx.histories).to_csv(out / f"{name}-final.csv", index=False)
+        written += [out / f"{name}-curves.csv", out / f"{name}-final.csv"]
+    return written
+
+
+def final_frames(ctx: Context, runs: pd.DataFrame, tasks: list[str]) -> dict[str, pd.DataFrame]:
+    """`final_values` of the return and of the tasks' metrics, and ``trend`` of the return."""
+    metrics = ["return_mean"] + [m for task in tasks for m, _, _ in task_metrics(task)]
+    finals = {m: final_values(runs, ctx.histories, m) for m in metrics}
+    finals["trend"] = final_trend(runs, ctx.histories)
+    return finals

@@ -1,0 +1,48 @@
+"""What a reproduction reports, as data: the paper's here (`PAPER`); another paper's is one more
+`ReportSpec`, and `swarmcomm.reproduce.pipeline` runs either."""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import pandas as pd
+
+from swarmcomm.analysis import check_supplement_claims, paper_claims
+from swarmcomm.analysis.claims import Claim
+
+# metric name -> the per-seed final values of that metric (None when not recorded)
+Finals = Callable[[str], pd.DataFrame | None]
+
+
+@dataclass(frozen=True)
+class ReportSpec:
+    """A reproduction: which sweep is the grid, what of it is evaluated and which claims checked.
+
+    Attributes:
+        sweep: the grid's experiment file (its parts are the report's panels).
+        size_cells: ``(part, variant)`` whose final policies are run on other swarm sizes.
+        claims: the claims checked on the grid's final values.
+        other_claims: claims for a part that is none of the grid's panels (a supplement).
+        eval_seed: placements of every evaluation episode.
+        ablation_episodes: each ablation run's mean actions on at least this many placements.
+        template: the report's text before its first generation.
+    """
+
+    sweep: str
+    size_cells: tuple[tuple[str, str], ...]
+    claims: Callable[[Finals], list[Claim]]
+    other_claims: Callable[[pd.DataFrame, str], list[Claim]]
+    eval_seed: int = 12345
+    ablation_episodes: int = 20
+    template: str = "# Reproduction\n"
+
+
+PAPER = ReportSpec(
+    sweep="paper",
+    size_cells=(("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")),
+    claims=paper_claims,
+    other_claims=check_supplement_claims,
+    template=(
+        "# Reproducing the paper\n\n"
+        "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"
+    ),
+)
