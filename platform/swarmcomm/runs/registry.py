@@ -1,4 +1,5 @@
-"""Named sweeps: experiment files, their validation and their expansion into grid cells.
+"""Named sweeps: experiment files and their expansion into grid cells (the files' schema is
+declared in `swarmcomm.runs.experiment_file`).
 
 An experiment file ``experiments/NAME.toml`` either lists grid axes::
 
@@ -36,27 +37,19 @@ import itertools
 import json
 import math
 import os
-import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from swarmcomm.learn import BUDGETS, TrainConfig, budget
-from swarmcomm.learn.devices import PLACEMENT_FIELDS, check_device_name
+from swarmcomm.learn import TrainConfig, budget
+from swarmcomm.learn.devices import PLACEMENT_FIELDS
 from swarmcomm.plugins import PluginError, import_modules
+from swarmcomm.runs.experiment_file import (
+    ExperimentError,
+    ExperimentFile,
+    read_experiment_file,
+)
 
 MAX_CELLS = 100_000  # more cells than any machine could train: a typo, refused before expansion
-TOP_LEVEL = (
-    "description",
-    "budget",
-    "seeds",
-    "grid",
-    "overrides",
-    "arms",
-    "baseline",
-    "include",
-    "imports",
-    *PLACEMENT_FIELDS,
-)
 # Explicit short names for variant names (what varies, seed excluded).
 SHORT_NAMES = {
     "task": "",
@@ -75,10 +68,6 @@ SHORT_NAMES = {
     "head_hidden": "hh",
     "iterations": "it",
 }
-
-
-class ExperimentError(ValueError):
-    """A malformed experiment file; the message names the file and the field."""
 
 
 @dataclass(frozen=True)
@@ -187,22 +176,14 @@ def _load(
         raise ExperimentError(f"unknown sweep {name!r}; allowed: {', '.join(list_sweeps())}")
     if name in stack:
         raise ExperimentError(f"{path}: include cycle {' -> '.join((*stack, name))}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ExperimentError(f"{path}: not valid TOML: {error}") from None
-    unknown = set(data) - set(TOP_LEVEL)
-    if unknown:
-        raise ExperimentError(
-            f"{path}: unknown field(s) {sorted(unknown)}; allowed: {', '.join(TOP_LEVEL)}"
-        )
-    description = str(data.get("description", ""))
-    imports = _imports(path, data)
-    placement = {**_placement(path, data), **placement}
-    if "include" in data:
-        sweep = _load_include(path, name, description, data, seeds, budget_name, placement, stack)
+    spec = read_experiment_file(path)
+    imports = _imports(path, spec.imports)
+    given = {field: getattr(spec, field) for field in PLACEMENT_FIELDS}
+    placement = {**{k: v for k, v in given.items() if v is not None}, **placement}
+    if spec.include is not None:
+        sweep = _load_include(path, name, spec, seeds, budget_name, placement, stack)
     else:
-        sweep = _load_grid(path, name, description, data, seeds, budget_name, placement)
+        sweep = _load_grid(path, name, spec, seeds, budget_name, placement)
     return replace(
         sweep,
         imports=tuple(dict.fromkeys((*imports, *sweep.imports))),
@@ -214,11 +195,8 @@ def _folders(imports: tuple[str, ...], path: Path) -> tuple[str, ...]:
     return (str(path.parent.resolve()),) if imports else ()
 
 
-def _imports(path: Path, data: dict) -> tuple[str, ...]:
+def _imports(path: Path, imports: list[str]) -> tuple[str, ...]:
     """Import the file's ``imports`` (before its cells are validated); returns their names."""
-    imports = data.get("imports", [])
-    if not isinstance(imports, list) or not all(isinstance(i, str) for i in imports):
-        raise ExperimentError(f"{path}: field 'imports' must be a list of module names")
     try:
         import_modules(tuple(imports), _folders(tuple(imports), path))
     except PluginError as error:
@@ -226,34 +204,10 @@ def _imports(path: Path, data: dict) -> tuple[str, ...]:
     return tuple(imports)
 
 
-def _placement(path: Path, data: dict) -> dict[str, str]:
-    """The file's top-level ``device`` / ``rollout_device``, checked."""
-    given = {field: data[field] for field in PLACEMENT_FIELDS if field in data}
-    for field, value in given.items():
-        try:
-            check_device_name(value)
-        except ValueError as error:
-            raise ExperimentError(f"{path}: field {field!r}: {error}") from None
-    return given
-
-
-def _check_not_placement(path: Path, where: str, field: str) -> None:
-    if field in PLACEMENT_FIELDS:
-        raise ExperimentError(
-            f"{path}: field '{where}.{field}' says where cells train, not what they are; "
-            f'give it at the top level ({field} = "cuda") or with --{field.replace("_", "-")}'
-        )
-
-
-def _load_include(path, name, description, data, seeds, budget_name, placement, stack) -> Sweep:
-    if "grid" in data or "arms" in data or "baseline" in data:
-        raise ExperimentError(f"{path}: give either 'include' or 'grid'/'arms', not both")
-    include = data["include"]
-    if not isinstance(include, list) or not include or not all(isinstance(i, str) for i in include):
-        raise ExperimentError(f"{path}: field 'include' must be a non-empty list of sweep names")
+def _load_include(path, name, spec: ExperimentFile, seeds, budget_name, placement, stack) -> Sweep:
     parts = [
         _load(part, seeds, budget_name, placement, (*stack, name), near=path.parent)
-        for part in include
+        for part in spec.include
     ]
     cells = tuple(cell for part in parts for cell in part.cells)
     budgets = "+".join(dict.fromkeys(part.budget for part in parts))
@@ -264,7 +218,7 @@ def _load_include(path, name, description, data, seeds, budget_name, placement, 
     folders = tuple(dict.fromkeys(f for part in parts for f in part.import_paths))
     return Sweep(
         name,
-        description,
+        spec.description,
         cells,
         names,
         budget=budgets,
@@ -274,40 +228,10 @@ def _load_include(path, name, description, data, seeds, budget_name, placement, 
     )
 
 
-def _load_grid(path, name, description, data, seeds, budget_name, placement) -> Sweep:
-    config_fields = {f.name for f in fields(TrainConfig)} - {"seed", *PLACEMENT_FIELDS}
-    grid = data.get("grid", {})
-    arms = _arms(path, data, config_fields)
-    if not isinstance(grid, dict):
-        raise ExperimentError(f"{path}: field 'grid' must be a table of lists")
-    for axis, values in grid.items():
-        _check_not_placement(path, "grid", axis)
-        if axis not in config_fields:
-            raise ExperimentError(
-                f"{path}: field 'grid.{axis}' is not a config field; "
-                f"allowed: {', '.join(sorted(config_fields))}"
-            )
-        if not isinstance(values, list) or not values:
-            raise ExperimentError(f"{path}: field 'grid.{axis}' must be a non-empty list")
-    overrides = data.get("overrides", {})
-    if not isinstance(overrides, dict):
-        raise ExperimentError(f"{path}: field 'overrides' must be a table")
-    for field in overrides:
-        _check_not_placement(path, "overrides", field)
-        if field not in config_fields:
-            raise ExperimentError(
-                f"{path}: field 'overrides.{field}' is not a config field; "
-                f"allowed: {', '.join(sorted(config_fields))}"
-            )
-    chosen_budget = budget_name or data.get("budget", "paper")
-    if chosen_budget not in BUDGETS:
-        raise ExperimentError(
-            f"{path}: field 'budget' is {chosen_budget!r}; allowed: {', '.join(BUDGETS)}"
-        )
-    n_seeds = seeds if seeds is not None else data.get("seeds", 1)
-    if not isinstance(n_seeds, int) or isinstance(n_seeds, bool) or n_seeds < 1:
-        raise ExperimentError(f"{path}: field 'seeds' must be an integer >= 1, got {n_seeds!r}")
-
+def _load_grid(path, name, spec: ExperimentFile, seeds, budget_name, placement) -> Sweep:
+    grid, arms = spec.grid, spec.arms
+    chosen_budget = budget_name or spec.budget
+    n_seeds = seeds if seeds is not None else spec.seeds
     n_cells = max(1, len(arms)) * math.prod(len(values) for values in grid.values()) * n_seeds
     if n_cells > MAX_CELLS:
         raise ExperimentError(
@@ -322,36 +246,21 @@ def _load_grid(path, name, description, data, seeds, budget_name, placement) -> 
         names += [f"{SHORT_NAMES.get(a, a)}{values[a]}" for a in varying]
         variant = "-".join(names) or "default"
         for seed in range(n_seeds):
-            settings = {**budget(chosen_budget), **overrides, **arms.get(arm, {}), **values}
+            settings = {**budget(chosen_budget), **spec.overrides, **arms.get(arm, {}), **values}
             settings.update(seed=seed, **placement)
             try:
                 config = TrainConfig().with_overrides(**settings)
             except (ValueError, TypeError) as error:
                 raise ExperimentError(f"{path}: cell {variant} (seed {seed}): {error}") from None
             cells.append(Cell(name, variant, seed, config, run_key(config)))
-    baseline = data.get("baseline")
     variants = list(dict.fromkeys(cell.variant for cell in cells))
-    if baseline is not None and baseline not in variants:
+    if spec.baseline is not None and spec.baseline not in variants:
         raise ExperimentError(
-            f"{path}: field 'baseline' is {baseline!r}; allowed: {', '.join(variants)}"
+            f"{path}: field 'baseline' is {spec.baseline!r}; allowed: {', '.join(variants)}"
         )
-    return Sweep(name, description, tuple(cells), (name,), baseline, chosen_budget, n_seeds)
-
-
-def _arms(path: Path, data: dict, config_fields: set[str]) -> dict[str, dict]:
-    """The file's named arms ``{name: {field: value}}`` (empty when it has none)."""
-    arms = data.get("arms", {})
-    if not isinstance(arms, dict) or not all(isinstance(a, dict) for a in arms.values()):
-        raise ExperimentError(f"{path}: field 'arms' must be a table of tables ([arms.NAME])")
-    for arm, settings in arms.items():
-        for field in settings:
-            _check_not_placement(path, f"arms.{arm}", field)
-            if field not in config_fields:
-                raise ExperimentError(
-                    f"{path}: field 'arms.{arm}.{field}' is not a config field; "
-                    f"allowed: {', '.join(sorted(config_fields))}"
-                )
-    return arms
+    return Sweep(
+        name, spec.description, tuple(cells), (name,), spec.baseline, chosen_budget, n_seeds
+    )
 
 
 def unique_cells(sweep: Sweep) -> list[Cell]:
