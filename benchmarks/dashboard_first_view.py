@@ -37,9 +37,9 @@ PAPER_VARIANTS = [
 
 def fill(root: Path, runs: int, iterations: int) -> None:
     """A recorded sweep ``bench`` of ``runs`` finished cells (synthetic metrics)."""
+    from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
     from swarmcomm.runs.invocations import record_invocation
     from swarmcomm.runs.registry import load_sweep
-    from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
     from swarmcomm.runs.tracking import experiment_id, open_store
 
     seeds = max(1, runs // len(PAPER_VARIANTS))

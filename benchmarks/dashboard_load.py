@@ -17,8 +17,8 @@ import numpy as np
 from mlflow.entities import Metric
 
 from swarmcomm.analysis import learning_curves, metric_histories, sweep_runs
+from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.registry import load_sweep
-from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
 from swarmcomm.runs.tracking import experiment_id, open_store
 
 METRICS = ("return_mean", "env_steps", "edges", "too_close", "linked", "link_quality")

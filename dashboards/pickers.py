@@ -10,6 +10,7 @@ import pandas as pd
 import streamlit as st
 
 from swarmcomm.analysis import HistoryCache, sweep_runs
+from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.invocations import recorded_invocations
 from swarmcomm.runs.registry import (
     ExperimentError,
@@ -18,7 +19,6 @@ from swarmcomm.runs.registry import (
     list_sweeps,
     load_sweep,
 )
-from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
 from swarmcomm.runs.tracking import default_tracking_uri, open_store
 from swarmcomm.tasks import Metric, get_task
 

@@ -97,9 +97,9 @@ def live_store(tmp_path):
     """The smoke sweep recorded, one of its cells RUNNING with 3 iterations, the rest pending."""
     from mlflow.entities import Metric
 
+    from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
     from swarmcomm.runs.invocations import record_invocation
     from swarmcomm.runs.registry import load_sweep
-    from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
     from swarmcomm.runs.tracking import experiment_id, open_store
 
     client = open_store(f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}")

@@ -303,8 +303,8 @@ def test_an_unfinished_cell_continues_on_another_store(tmp_path, monkeypatch, ca
     """A cell cut off at iteration 3 (checkpoint at 2) is snapshot with `--unfinished`; on a new
     store the sweep resumes it from that checkpoint and ends where a straight training ends."""
     from swarmcomm.runs import train as runs_train
+    from swarmcomm.runs.cell_worker import CellJob, cell_tags
     from swarmcomm.runs.invocations import record_invocation
-    from swarmcomm.runs.sweep import CellJob, cell_tags
     from swarmcomm.runs.train import StopTraining
 
     experiment_file = tmp_path / "carry.toml"

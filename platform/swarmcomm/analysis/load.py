@@ -8,8 +8,8 @@ import pandas as pd
 import sqlalchemy
 from mlflow.tracking import MlflowClient
 
+from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.registry import Sweep
-from swarmcomm.runs.sweep import SWEEP_EXPERIMENT
 from swarmcomm.runs.tracking import search_all
 from swarmcomm.tasks import all_metrics
 

@@ -48,9 +48,10 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
 
 
 def run_sweep(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.cell_states import cell_states
     from swarmcomm.runs.executors import make_executor
     from swarmcomm.runs.registry import load_sweep, unique_cells
-    from swarmcomm.runs.sweep import cell_states, run_sweep
+    from swarmcomm.runs.sweep import run_sweep
     from swarmcomm.runs.tracking import open_store
 
     sweep = load_sweep(args.name, args.seeds, args.budget, args.device, args.rollout_device)
@@ -82,8 +83,8 @@ def run_sweep(args: argparse.Namespace) -> int:
 
 
 def run_status(args: argparse.Namespace) -> int:
+    from swarmcomm.runs.cell_states import cell_states
     from swarmcomm.runs.registry import unique_cells
-    from swarmcomm.runs.sweep import cell_states
     from swarmcomm.runs.tracking import open_store
 
     client = open_store(args.tracking_uri)

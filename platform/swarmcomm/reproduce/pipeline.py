@@ -25,9 +25,10 @@ from swarmcomm.analysis.report import block_content, replace_blocks, task_metric
 from swarmcomm.learn import TrainConfig, evaluate_random
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
-from swarmcomm.runs.sweep import SWEEP_EXPERIMENT, run_sweep
+from swarmcomm.runs.sweep import run_sweep
 from swarmcomm.runs.tracking import open_store
 
 

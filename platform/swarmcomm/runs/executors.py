@@ -15,7 +15,7 @@ import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from swarmcomm.runs.sweep import init_worker
+from swarmcomm.runs.cell_worker import init_worker
 
 
 class LocalExecutor:

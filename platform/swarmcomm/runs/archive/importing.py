@@ -1,0 +1,206 @@
+"""Importing an archive: its runs and sweep invocations recreated in any MLflow store."""
+
+import json
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mlflow.entities import Metric, Param
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.runs.archive.files import (
+    SOURCE_RUN_ID,
+    ArchiveError,
+    InvocationRecord,
+    RunRecord,
+    archive_files,
+    checkpoint_iteration,
+    read_invocation_file,
+    read_run_file,
+)
+from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG
+from swarmcomm.runs.invocations import RECORD
+from swarmcomm.runs.tracking import (
+    experiment_id,
+    search_all,
+)
+
+IMPORTED_FROM = IMPORTED_FROM_TAG
+METRICS_PER_BATCH, PARAMS_PER_BATCH = 1000, 100
+
+
+@dataclass
+class ImportReport:
+    runs: list[str] = field(default_factory=list)  # run keys created
+    resumable: list[str] = field(default_factory=list)  # unfinished cells created (KILLED)
+    present: list[str] = field(default_factory=list)  # run keys the store held already
+    invocations: list[str] = field(default_factory=list)  # invocations created
+
+
+def import_archive(
+    client: MlflowClient, source: Path, log: Callable[[str], None] = lambda line: None
+) -> ImportReport:
+    """Recreate the archive's runs and invocations in the store behind ``client``.
+
+    Every file is read and checked first; a bad file or a run key the store holds with other
+    params raises `ArchiveError` before anything is written. An unfinished snapshot is imported
+    only for a cell the store has not finished nor taken as far.
+    """
+    files = archive_files(Path(source))
+    runs = [(path, read_run_file(path)) for path in files.runs]
+    snapshots = [(path, read_run_file(path, finished=False)) for path in files.unfinished]
+    invocations = [read_invocation_file(path) for path in files.sweeps]
+    report = ImportReport()
+    existing = _runs_by_key(client, {record.experiment for _, record in runs + snapshots})
+    archived = {(record.experiment, record.key) for _, record in runs}
+    todo, resumable = [], []
+    for path, record in runs + snapshots:
+        found = existing.get((record.experiment, record.key), [])
+        for run in found:  # (a run that failed before training has no params to compare)
+            if run.data.params and dict(run.data.params) != record.params:
+                difference = _first_difference(record.params, dict(run.data.params))
+                raise ArchiveError(
+                    f"{path}: run key {record.key} is in the store already (run "
+                    f"{run.info.run_id}) with other params ({difference})"
+                )
+        if record.status == "FINISHED":
+            finished = any(run.info.status == "FINISHED" for run in found)
+            (report.present if finished else report.runs).append(record.key)
+            if not finished:
+                todo.append(record)
+        elif (record.experiment, record.key) not in archived and not _taken_as_far(found, record):
+            resumable.append(record)
+    parents = _ensure_invocations(client, invocations, report, log)
+    label = str(source)
+    for record in todo:
+        _create_run(client, record, parents.get(record.parent_invocation), label)
+        log(f"  + {record.key}  {record.run_name}")
+    for record in resumable:
+        parent = parents.get(record.parent_invocation)
+        iteration = checkpoint_iteration(record)
+        why = (
+            f"unfinished where it trained (checkpoint at iteration {iteration}); imported "
+            "from an archive: the next sweep resumes it"
+        )
+        tags = {"attempts": "0", REASON_TAG: why}
+        _create_run(client, record, parent, label, status="KILLED", tags=tags)
+        report.resumable.append(record.key)
+        log(
+            f"  ~ {record.key}  {record.run_name} (to resume from iteration "
+            f"{checkpoint_iteration(record)})"
+        )
+    return report
+
+
+def _taken_as_far(runs: list, record: RunRecord) -> bool:
+    """Has the store finished this cell, or trained a run of it at least as far?"""
+    return any(
+        run.info.status == "FINISHED"
+        or int(run.data.tags.get("iteration", "0")) >= checkpoint_iteration(record)
+        for run in runs
+    )
+
+
+def _runs_by_key(client: MlflowClient, experiments: set[str]) -> dict[tuple[str, str], list]:
+    """(experiment, run key) -> every run of that key, for the given experiments."""
+    found: dict[tuple[str, str], list] = {}
+    for name in experiments:
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            continue
+        for run in search_all(client, [exp.experiment_id]):
+            if key := run.data.tags.get("run_key"):
+                found.setdefault((name, key), []).append(run)
+    return found
+
+
+def _first_difference(ours: dict[str, str], theirs: dict[str, str]) -> str:
+    for name in sorted(set(ours) | set(theirs)):
+        if ours.get(name) != theirs.get(name):
+            return f"{name}: {ours.get(name, 'missing')} here, {theirs.get(name, 'missing')} there"
+    return "none"
+
+
+def _ensure_invocations(
+    client: MlflowClient,
+    invocations: list[InvocationRecord],
+    report: ImportReport,
+    log: Callable[[str], None],
+) -> dict[str, str]:
+    """Invocation id -> its parent run in the store (created when missing)."""
+    parents: dict[str, str] = {}
+    for name in sorted({inv.experiment for inv in invocations}):
+        exp = client.get_experiment_by_name(name)
+        if exp is None:
+            continue
+        for run in client.search_runs([exp.experiment_id], "tags.kind = 'sweep'", max_results=5000):
+            if "invocation" in run.data.tags:
+                parents.setdefault(run.data.tags["invocation"], run.info.run_id)
+    for record in invocations:
+        if record.invocation in parents:
+            continue
+        exp_id = experiment_id(client, record.experiment)
+        run = client.create_run(exp_id, start_time=record.start_time, tags=record.tags)
+        run_id = run.info.run_id
+        try:
+            client.log_text(run_id, json.dumps(record.record), RECORD)
+            # An archived sweep is not running anywhere: it finished, or it stopped.
+            status = "FINISHED" if record.status == "FINISHED" else "KILLED"
+            client.set_terminated(run_id, status, end_time=record.end_time or record.start_time)
+        except BaseException:
+            client.delete_run(run_id)
+            raise
+        parents[record.invocation] = run_id
+        report.invocations.append(record.invocation)
+        log(f"  + sweep {record.name} ({record.invocation})")
+    return parents
+
+
+def _create_run(
+    client: MlflowClient,
+    record: RunRecord,
+    parent: str | None,
+    label: str,
+    status: str = "FINISHED",
+    tags: dict[str, str] | None = None,
+) -> str:
+    """A run holding everything in ``record``, ended with ``status``; nothing is left of it on
+    failure. ``tags`` are set over the record's."""
+    tags = {
+        **record.tags,
+        IMPORTED_FROM: label,
+        SOURCE_RUN_ID: record.source_run_id,
+        **(tags or {}),
+    }
+    if parent:
+        tags["mlflow.parentRunId"] = parent
+    exp_id = experiment_id(client, record.experiment)
+    run = client.create_run(
+        exp_id, start_time=record.start_time, tags=tags, run_name=record.run_name or None
+    )
+    run_id = run.info.run_id
+    try:
+        params = [Param(k, v) for k, v in sorted(record.params.items())]
+        for start in range(0, len(params), PARAMS_PER_BATCH):
+            client.log_batch(run_id, params=params[start : start + PARAMS_PER_BATCH])
+        metrics = [
+            Metric(name, float(value), int(timestamp), int(step))
+            for name, history in record.metrics.items()
+            for step, value, timestamp in zip(
+                history["step"], history["value"], history["timestamp"], strict=True
+            )
+        ]
+        for start in range(0, len(metrics), METRICS_PER_BATCH):
+            client.log_batch(run_id, metrics=metrics[start : start + METRICS_PER_BATCH])
+        with tempfile.TemporaryDirectory() as tmp:
+            for name, content in record.artifacts.items():
+                path = Path(tmp) / name
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(content)
+            client.log_artifacts(run_id, tmp)
+        client.set_terminated(run_id, status, end_time=record.end_time)
+    except BaseException:
+        client.delete_run(run_id)
+        raise
+    return run_id

@@ -1,0 +1,132 @@
+"""The worker side of a sweep: one cell trained (or resumed) in a worker process or Ray task,
+recorded as a child run of the sweep's, and a worker that ends with its launcher."""
+
+import contextlib
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mlflow.tracking import MlflowClient
+
+from swarmcomm.learn import TrainConfig
+from swarmcomm.plugins import import_modules
+from swarmcomm.runs import stopping
+from swarmcomm.runs.cell_states import REASON_TAG
+from swarmcomm.runs.liveness import HEARTBEAT_TAG, holder_tags
+from swarmcomm.runs.stopping import STOPPED_BY_TAG
+from swarmcomm.runs.tracking import open_store
+
+
+@dataclass(frozen=True)
+class CellJob:
+    """Everything a worker needs to train one cell (picklable, for processes and Ray)."""
+
+    config: dict
+    key: str
+    sweep: str
+    variant: str
+    tracking_uri: str
+    experiment: str
+    parent_run_id: str
+    resume_run_id: str | None
+    attempt: int
+    imports: tuple[str, ...] = ()  # the sweep's modules to import first (`Sweep.imports`)
+    import_paths: tuple[str, ...] = ()
+
+
+def cell_tags(job: CellJob) -> dict[str, str]:
+    """The tags that make a run the record of a cell (its key, sweep, variant, attempt)."""
+    return {
+        "kind": "cell",
+        "run_key": job.key,
+        "sweep": job.sweep,
+        "variant": job.variant,
+        "mlflow.parentRunId": job.parent_run_id,
+        "attempts": str(job.attempt),
+    }
+
+
+# The run a worker process is training, so that its parent watchdog can mark it KILLED.
+CURRENT_RUN: dict[str, str] = {}
+
+
+def run_cell(job: CellJob) -> str:
+    """Train (or resume) one cell; returns its run id. Runs inside a worker."""
+    from swarmcomm.runs import train as runs_train  # torch: in workers, not in the readers
+
+    def heartbeat(recorder_tags: Callable[[dict], None]):
+        def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:
+            recorder_tags({HEARTBEAT_TAG: f"{time.time():.3f}"})  # the run sets "iteration"
+
+        return progress
+
+    import_modules(job.imports, job.import_paths)
+    client = open_store(job.tracking_uri)
+    CURRENT_RUN.update(tracking_uri=client.tracking_uri)
+    if job.resume_run_id:
+        CURRENT_RUN["run_id"] = job.resume_run_id
+        _set_tags(client, job.resume_run_id, {"attempts": str(job.attempt), **holder_tags()})
+        if STOPPED_BY_TAG in client.get_run(job.resume_run_id).data.tags:
+            client.delete_tag(job.resume_run_id, STOPPED_BY_TAG)
+        try:
+            return runs_train.resume(
+                job.resume_run_id,
+                job.tracking_uri,
+                progress=heartbeat(lambda t: _set_tags(client, job.resume_run_id, t)),
+                device=job.config.get("device", "auto"),
+                rollout_device=job.config.get("rollout_device", "cpu"),
+            )
+        except ValueError as error:
+            if "no checkpoint" not in str(error):
+                raise
+            # Nothing to resume: say so on the old run, which stays as a FAILED record, and
+            # train the cell from scratch in a new run.
+            reason = "stopped before its first checkpoint; the cell was trained again in a new run"
+            client.set_tag(job.resume_run_id, REASON_TAG, reason)
+            client.set_terminated(job.resume_run_id, "FAILED")
+    tags = {**cell_tags(job), **holder_tags()}
+    holder: dict[str, str] = {}
+    return runs_train.train(
+        TrainConfig.from_dict(job.config),
+        job.tracking_uri,
+        job.experiment,
+        progress=heartbeat(lambda t: _set_tags(client, holder["run_id"], t)),
+        tags=tags,
+        on_start=lambda run_id: CURRENT_RUN.update(run_id=holder.setdefault("run_id", run_id)),
+    )
+
+
+def init_worker() -> None:
+    """Initializer of a local worker process: it ends with its launcher (`watch_parent`), and a
+    signal stops its cell at its last checkpoint (`stopping.install`)."""
+    watch_parent()
+    stopping.install(at_second=stopping.ignore)
+
+
+def watch_parent(poll_s: float = 1.0) -> None:
+    """Worker initializer: exit when the sweep process dies, marking the current run KILLED.
+
+    Without it, pool workers of a killed sweep would block forever on their task queue; with
+    it, the next sweep sees a KILLED run at once and resumes it from its checkpoint.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        run_id = CURRENT_RUN.get("run_id")
+        if run_id:
+            # If this fails, the run is still found dead by its stale heartbeat.
+            with contextlib.suppress(Exception):
+                client = MlflowClient(tracking_uri=CURRENT_RUN["tracking_uri"])
+                client.set_terminated(run_id, "KILLED")
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="watch-parent").start()
+
+
+def _set_tags(client: MlflowClient, run_id: str, tags: dict[str, str]) -> None:
+    for key, value in tags.items():
+        client.set_tag(run_id, key, value)
