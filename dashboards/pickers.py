@@ -1,6 +1,7 @@
 """What every page of the dashboard shares: the store, the sweep and run pickers, live refresh.
 
-The pages read the store only through `swarmcomm.analysis` and these helpers.
+The pages read the store only through `swarmcomm.analysis` and these helpers (which open it
+with `swarmcomm.runs.tracking.open_store` and read the experiment files' registry).
 """
 
 import argparse
@@ -9,9 +10,7 @@ import os
 import pandas as pd
 import streamlit as st
 
-from swarmcomm.analysis import HistoryCache, sweep_runs
-from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
-from swarmcomm.runs.invocations import recorded_invocations
+from swarmcomm.analysis import HistoryCache, recorded_sweeps, sweep_runs
 from swarmcomm.runs.registry import (
     ExperimentError,
     Sweep,
@@ -43,7 +42,7 @@ def client(uri: str):
 def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
     """Label -> sweep: every invocation recorded in the store (latest first), then the
     experiment files never run, at their own settings. ``experiments`` keys the cache only."""
-    recorded = recorded_invocations(client(uri), SWEEP_EXPERIMENT)
+    recorded = recorded_sweeps(client(uri))
     choices = {inv.sweep.label: inv.sweep for inv in reversed(recorded)}
     ran = {sweep.name for sweep in choices.values()}
     for name in list_sweeps():

@@ -6,6 +6,7 @@ from swarmcomm.analysis.load import (
     curve_metrics,
     has_runs,
     metric_histories,
+    recorded_sweeps,
     sweep_runs,
 )
 from swarmcomm.analysis.runs import (
@@ -46,5 +47,6 @@ __all__ = [
     "HistoryCache",
     "metric_histories",
     "paper_claims",
+    "recorded_sweeps",
     "sweep_runs",
 ]

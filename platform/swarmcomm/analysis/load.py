@@ -9,6 +9,7 @@ import sqlalchemy
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
+from swarmcomm.runs.invocations import Invocation, recorded_invocations
 from swarmcomm.runs.registry import Sweep
 from swarmcomm.runs.tracking import search_all
 from swarmcomm.tasks import all_metrics
@@ -53,6 +54,11 @@ def sweep_runs(
             }
         )
     return pd.DataFrame(rows, columns=RUN_COLUMNS)
+
+
+def recorded_sweeps(client: MlflowClient, experiment: str = SWEEP_EXPERIMENT) -> list[Invocation]:
+    """Every sweep invocation recorded in the store (the sweep as it was run), oldest first."""
+    return recorded_invocations(client, experiment)
 
 
 def has_runs(client: MlflowClient, experiment: str = SWEEP_EXPERIMENT) -> bool:
