@@ -313,3 +313,51 @@ def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
     assert [(c.panel, c.statement, c.verdict) for c in claims] == [
         ("link-long", "2dsp beats 2d", "supported")
     ]
+
+
+OTHER_PAPER = """
+from swarmcomm.analysis import check_supplement_claims
+from swarmcomm.analysis.claims import Claim
+from swarmcomm.reproduce import ReportSpec
+
+
+def sensor_forms_no_edges(finals):
+    returns = finals("return_mean")
+    sensor = returns[returns.variant == "sensor"]["value"]
+    verdict = "supported" if (sensor <= 0).all() else "not supported"
+    return [Claim("smoke", "sensor alone earns nothing", verdict, f"{len(sensor)} seeds")]
+
+
+SPEC = ReportSpec(
+    sweep="smoke",
+    size_cells=(("smoke", "2d"),),
+    claims=sensor_forms_no_edges,
+    other_claims=check_supplement_claims,
+    template="# Another paper\\n\\nHand-written.\\n",
+)
+"""
+
+
+def test_another_papers_report_is_a_specification_run_by_the_same_pipeline(
+    tmp_path, monkeypatch, capsys
+):
+    (tmp_path / "other_paper.py").write_text(OTHER_PAPER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    report = tmp_path / "OTHER.md"
+    args = ["reproduce", "--spec", "other_paper:SPEC", "--budget", "smoke", "--seeds", "1"]
+    args += ["--agents", "3", "--episodes", "1", "--workers", "2", "--report", str(report)]
+    assert main([*args, "--figures", str(tmp_path / "figures")]) == 0
+    text = report.read_text()
+    assert text.startswith("# Another paper\n\nHand-written.")
+    assert [row[0] for row in table_rows(text, "final-smoke")] == ["2d", "sensor"]
+    assert table_rows(text, "claims")[0][:2] == ["smoke", "sensor alone earns nothing"]
+    assert [r[0] for r in table_rows(text, "sizes-edge")] == [
+        "2d (trained on 10)",
+        "random actions",
+    ]
+    assert (tmp_path / "figures" / "smoke.png").is_file()
+
+    capsys.readouterr()
+    assert main(["reproduce", "--spec", "other_paper:NOPE", "--no-train"]) == 2
+    assert "--spec 'other_paper:NOPE' cannot be loaded" in capsys.readouterr().err

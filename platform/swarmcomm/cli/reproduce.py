@@ -1,6 +1,7 @@
 """``platform reproduce``: the paper's grid, its evaluations, figures and report."""
 
 import argparse
+import importlib
 from pathlib import Path
 
 from swarmcomm.cli.options import (
@@ -43,9 +44,31 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
         action="store_true",
         help="rewrite results even from a store with fewer finished runs than the report shows",
     )
+    reproduce.add_argument(
+        "--spec",
+        metavar="MODULE:NAME",
+        help="what to reproduce: a ReportSpec in an importable module (default: the paper's, "
+        "swarmcomm.reproduce.spec:PAPER)",
+    )
     add_store(reproduce)
     add_placement(reproduce, gpus_per_cell=True)
     reproduce.set_defaults(func=run)
+
+
+def load_spec(text: str | None):
+    """The `ReportSpec` named ``module:attribute`` (the paper's when None)."""
+    from swarmcomm.reproduce import PAPER, ReportSpec
+
+    if text is None:
+        return PAPER
+    module_name, _, attribute = text.partition(":")
+    try:
+        spec = getattr(importlib.import_module(module_name), attribute)
+    except (ImportError, AttributeError, ValueError) as error:
+        raise ValueError(f"--spec {text!r} cannot be loaded: {error}") from None
+    if not isinstance(spec, ReportSpec):
+        raise ValueError(f"--spec {text!r} is a {type(spec).__name__}, not a ReportSpec")
+    return spec
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
         rollout_device=args.rollout_device,
         gpus_per_cell=args.gpus_per_cell,
     )
+    spec = load_spec(args.spec)
     with make_sweep_display() as show:  # its total follows the sweep being run
-        path = reproduce(options, show, log=show.print)
+        path = reproduce(options, show, log=show.print, spec=spec)
     print(path)
     return 0
