@@ -81,3 +81,17 @@ def test_counts_below_one_are_refused_with_the_flag_named():
         )
         assert out.returncode == 2, args
         assert f"error: argument {flag}: must be >= " in out.stderr, out.stderr
+
+
+def test_output_cut_short_by_its_reader_ends_without_a_traceback():
+    """``platform list | head -1``: the reader has gone before the listing is written."""
+    listing = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "list"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    listing.stdout.close()  # every write of the listing then meets a closed pipe
+    errors = listing.stderr.read()
+    assert listing.wait(timeout=120) == 141, errors
+    assert "Traceback" not in errors and "BrokenPipe" not in errors, errors

@@ -7,6 +7,7 @@ share are defined once, in `swarmcomm.cli.options`.
 """
 
 import argparse
+import os
 import sys
 
 from swarmcomm.cli import archives, demo, reproduce, servers, sweeps, training, tune
@@ -31,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``platform ARGV``: 0 on success, 1 when cells failed, 2 for a usage or input error
-    (one line on stderr), and a stopped command's own code (130 for Ctrl-C, 143 for SIGTERM)."""
+    (one line on stderr), a stopped command's own code (130 for Ctrl-C, 143 for SIGTERM), and
+    141 when the reader of its output went away (``platform list | head``)."""
     try:
         parser = build_parser()
     except PluginError as error:
@@ -46,3 +48,6 @@ def main(argv: list[str] | None = None) -> int:
     except SignalStop as stop:
         print(f"platform {args.command}: {stop}; {stop.hint}", file=sys.stderr)
         return stop.exit_code
+    except BrokenPipeError:  # `platform list | head`: the reader has gone, nothing is wrong
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
+        return 141  # 128 + SIGPIPE, as a shell reports a command its pipe ended
