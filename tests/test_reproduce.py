@@ -2,6 +2,7 @@
 
 import re
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -342,7 +343,8 @@ def test_another_papers_report_is_a_specification_run_by_the_same_pipeline(
     tmp_path, monkeypatch, capsys
 ):
     (tmp_path / "other_paper.py").write_text(OTHER_PAPER)
-    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)  # the module lies in the working directory
+    monkeypatch.setattr(sys, "path", list(sys.path))  # restored after: load_spec may add to it
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
     report = tmp_path / "OTHER.md"
     args = ["reproduce", "--spec", "other_paper:SPEC", "--budget", "smoke", "--seeds", "1"]

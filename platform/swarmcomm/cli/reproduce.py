@@ -2,6 +2,7 @@
 
 import argparse
 import importlib
+import sys
 from pathlib import Path
 
 from swarmcomm.cli.options import (
@@ -47,8 +48,8 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
     reproduce.add_argument(
         "--spec",
         metavar="MODULE:NAME",
-        help="what to reproduce: a ReportSpec in an importable module (default: the paper's, "
-        "swarmcomm.reproduce.spec:PAPER)",
+        help="what to reproduce: a ReportSpec in a module found in the working directory or on "
+        "the Python path (default: the paper's, swarmcomm.reproduce.spec:PAPER)",
     )
     add_store(reproduce)
     add_placement(reproduce, gpus_per_cell=True)
@@ -61,6 +62,8 @@ def load_spec(text: str | None):
 
     if text is None:
         return PAPER
+    if str(Path.cwd()) not in sys.path:  # a module of one's own, in the working directory
+        sys.path.insert(0, str(Path.cwd()))
     module_name, _, attribute = text.partition(":")
     try:
         spec = getattr(importlib.import_module(module_name), attribute)
