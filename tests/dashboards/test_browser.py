@@ -82,6 +82,7 @@ def test_learning_curves_render_in_a_real_browser(dashboard):
         browser.close()
     assert seconds == seconds, "no plotly traces drawn in the page before the deadline"
     assert "js-plotly-plot" in dom and "(n=2)" in dom  # traces drawn, seeds in the legend
+    assert "stAppDeployButton" not in dom and ">Deploy<" not in dom  # a local app: no Deploy
     pixels = np.asarray(Image.open(path).convert("RGB"))
     assert pixels.shape[:2] == (900, 1400)
     assert not_blank(pixels), "the screenshot is blank"
