@@ -28,6 +28,7 @@ from swarmcomm.reproduce.pipeline import (
     part_task,
     part_variants,
 )
+from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs.registry import Sweep, unique_cells
 
 Sizes = dict[str, pd.DataFrame]  # task -> evaluation rows
@@ -107,14 +108,11 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
 
 
 def supplement_claims(
-    finals: dict[str, pd.DataFrame], parts: tuple[str, ...], spec=None
+    finals: dict[str, pd.DataFrame], parts: tuple[str, ...], spec: ReportSpec = PAPER
 ) -> list[Claim]:
     """The specification's claims about those of ``parts`` that are its panels (a supplement
     that includes, e.g., ``link-obs`` at other settings), and its other claims (2dsp vs 1d / 2d)
     for the other parts."""
-    from swarmcomm.reproduce.spec import PAPER
-
-    spec = spec or PAPER
     grid = [c for c in spec.claims(lambda metric: finals.get(metric)) if c.panel in parts]
     panels = {c.panel for c in grid}
     others = [

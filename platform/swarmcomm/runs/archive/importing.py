@@ -26,7 +26,6 @@ from swarmcomm.runs.tracking import (
     search_all,
 )
 
-IMPORTED_FROM = IMPORTED_FROM_TAG
 METRICS_PER_BATCH, PARAMS_PER_BATCH = 1000, 100
 
 
@@ -169,7 +168,7 @@ def _create_run(
     failure. ``tags`` are set over the record's."""
     tags = {
         **record.tags,
-        IMPORTED_FROM: label,
+        IMPORTED_FROM_TAG: label,
         SOURCE_RUN_ID: record.source_run_id,
         **(tags or {}),
     }
