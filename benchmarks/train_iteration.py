@@ -2,7 +2,7 @@
 inference) and update (TRPO step vs value fit), plus robot-steps/s during training.
 
     python benchmarks/train_iteration.py [--iterations 3] [--task edge --protocol 2d]
-        [--device cpu|cuda] [--rollout-device cpu|cuda] [--processes N]
+        [--device cpu|cuda] [--rollout-device cpu|cuda] [--processes N] [--json]
 
 One thread per process (the default ``torch_threads=1``). ``--device`` places the learner (the
 update, value fit and GAE), ``--rollout-device`` the policy's inference during collection; the
@@ -11,6 +11,8 @@ for the batch the collection uses. It counts the operations one update dispatche
 each (views aside) is a kernel launch, which bounds how fast the update can be there.
 ``--processes N`` runs N trainers at once (as N sweep workers sharing the machine and its GPU)
 and reports their total rate and what it means for the paper grid at the ``paper`` budget.
+``--json`` ends the output with one line of the figures (seconds per iteration and its parts),
+as `versus.py` reads them to compare two commits.
 """
 
 import argparse
@@ -20,6 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import contextlib  # noqa: E402
+import json  # noqa: E402
 import multiprocessing  # noqa: E402
 import time  # noqa: E402
 from collections import Counter  # noqa: E402
@@ -206,6 +209,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu", help="the learner's: cpu, cuda, auto")
     parser.add_argument("--rollout-device", default="cpu", help="collection inference's")
     parser.add_argument("--processes", type=int, default=1, help="trainers at once")
+    parser.add_argument("--json", action="store_true", help="end with the figures as JSON")
     args = parser.parse_args()
 
     config = TrainConfig(
@@ -229,7 +233,12 @@ def main() -> None:
         ms = inference_step_ms(config, device)
         print(f"one control step's inference ({batch}) on {device.type}: {ms:.3f} ms")
     if args.processes == 1:
-        report(config, measure(config, args.iterations))
+        result = measure(config, args.iterations)
+        report(config, result)
+        if args.json:
+            figures = {"iteration": result["collection"] + result["update"], **result}
+            print(json.dumps({k: v for k, v in figures.items() if k != "robot_steps_per_s"}))
+            return
         report_ops(count_update_ops(config), learner)
         return
     results = measure_parallel(config, args.iterations, args.processes)

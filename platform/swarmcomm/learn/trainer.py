@@ -22,6 +22,7 @@ from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.advantages import gae
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.devices import resolve_device, to_cpu
+from swarmcomm.learn.host_memory import keep_large_blocks
 from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
 from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
 from swarmcomm.tasks import metric_names
@@ -78,6 +79,7 @@ class Trainer:
 
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
+        keep_large_blocks()
         self.device = resolve_device(config.device)
         self.rollout_device = resolve_device(config.rollout_device)
         torch.set_num_threads(config.torch_threads)

@@ -140,17 +140,23 @@ def trpo_step(
 ) -> TRPOStats:
     """One TRPO policy update in place; returns what happened."""
     params = [p for p in policy.parameters() if p.requires_grad]
-    with torch.no_grad():
-        old_dist = policy.trajectory_distribution(batch.pairs)
-        old_log_prob = log_prob(old_dist, batch.actions)
+    # One forward pass gives the old policy (detached) and the surrogate to differentiate.
+    dist = policy.trajectory_distribution(batch.pairs)
+    new_log_prob = log_prob(dist, batch.actions)
+    old_dist = torch.distributions.Normal(
+        dist.loc.detach(), dist.scale.detach(), validate_args=False
+    )
+    old_log_prob = new_log_prob.detach()
+
+    def surrogate(log_prob_now: torch.Tensor) -> torch.Tensor:
+        return (torch.exp(log_prob_now - old_log_prob) * batch.advantages).mean()
 
     def surrogate_and_kl() -> tuple[torch.Tensor, torch.Tensor]:
         """The surrogate objective and the mean KL from the old policy, from one forward pass."""
         dist = policy.trajectory_distribution(batch.pairs)
-        ratio = torch.exp(log_prob(dist, batch.actions) - old_log_prob)
-        return (ratio * batch.advantages).mean(), gaussian_kl(old_dist, dist)
+        return surrogate(log_prob(dist, batch.actions)), gaussian_kl(old_dist, dist)
 
-    loss = surrogate_and_kl()[0]
+    loss = surrogate(new_log_prob)
     grads = torch.autograd.grad(loss, params)
     g = torch.cat([grad.reshape(-1) for grad in grads]).detach()
     entropy = float(old_dist.entropy().sum(-1).mean())
