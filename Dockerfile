@@ -30,6 +30,9 @@ RUN pip install --no-deps --index-url "$TORCH_INDEX_URL" \
 COPY pyproject.toml README.md ./
 COPY platform ./platform
 RUN pip install --no-deps -e .
+# The simulator's compiled kernels, once, into the image (numba caches them beside the source):
+# a container's first step does not wait for the compiler.
+RUN python -c "from swarmcomm.env import compile_kernels; compile_kernels()"
 COPY experiments ./experiments
 COPY dashboards ./dashboards
 COPY results ./results

@@ -5,7 +5,10 @@ protocol at several ``n_envs``, then for 100 and 1000 robots in larger arenas at
 density (10 robots per square metre). One process, one thread.
 
     python benchmarks/sim_throughput.py [--steps 100] [--repeats 3] [--n-envs 1 16 64 256 1024]
-                                        [--profile]
+                                        [--profile] [--json]
+
+``--json`` measures only edge/2d and link/2dsp (radius 0.24 m) at 16 arenas (the training batch)
+and 256, and prints one line of seconds per 1,000 robot-steps, as `versus.py` reads it.
 """
 
 import argparse
@@ -16,6 +19,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import cProfile  # noqa: E402
+import json  # noqa: E402
 import pstats  # noqa: E402
 import time  # noqa: E402
 
@@ -94,7 +98,16 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     parser.add_argument("--n-envs", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     parser.add_argument("--profile", action="store_true", help="profile edge/2d at 256 arenas")
+    parser.add_argument("--json", action="store_true", help="edge/2d and link/2dsp as JSON")
     args = parser.parse_args()
+    if args.json:
+        figures = {}
+        for task, protocol, params in (("edge", "2d", {}), ("link", "2dsp", {"radius": 0.24})):
+            for n_envs in (16, 256):
+                rate = measure(task, protocol, n_envs, 10, args.steps, args.repeats, **params)
+                figures[f"{task}/{protocol} n_envs={n_envs}"] = 1000 / rate
+        print(json.dumps(figures))
+        return
 
     print("agent-steps/s, 10 robots per arena, 1 m x 1 m")
     header = f"{'task':5s} {'protocol':8s}" + "".join(f"{f'n_envs={n}':>14s}" for n in args.n_envs)

@@ -3,14 +3,15 @@ process on one core: robot-steps per second of the same swarm, each at its best 
 arenas, and their ratio.
 
     pip install -e '.[bench]'          # VMAS 1.5.2, only for this script
-    python benchmarks/versus_vmas.py [--steps 100] [--rounds 3] [--n-envs 16 64 256 1024]
+    python benchmarks/versus_vmas.py [--steps 100] [--rounds 3] [--n-envs 16 256 1024 4096 16384]
 
 The swarm: 10 differential-drive discs of radius 2 cm in a walled 1 m x 1 m box, each observing
 an 8 (bearing) x 4 (distance) histogram of its neighbours within 0.2 m, rewarded by the number
 of neighbour pairs (the edge task). swarmcomm runs its edge task with the 2d protocol, which
 also simulates 9 IR beams per robot and 5 physics sub-steps of pymunk per 0.1 s; the VMAS
-scenario uses VMAS's differential-drive dynamics, its collisions with 4 wall lines and 5
-sub-steps, and no IR sensors (less work than swarmcomm does). swarmcomm's link task with 2dsp
+scenario uses VMAS's differential-drive dynamics, 5 sub-steps and no IR sensors (less work than
+swarmcomm does), with walls of two kinds: 4 colliding wall lines, or VMAS's cheaper world
+bounds; the ratio is taken against the faster. swarmcomm's link task with 2dsp
 (shortest paths to the points) is timed too, against edge/2d. Random actions, held for 10
 steps. The simulators take turns, round after round, so that both see the same load; each
 figure is the best of its rounds.
@@ -166,14 +167,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100, help="timed steps per measurement")
     parser.add_argument("--rounds", type=int, default=3, help="turns each simulator takes")
-    parser.add_argument("--n-envs", type=int, nargs="+", default=[16, 64, 256, 1024])
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[16, 256, 1024, 4096, 16384])
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     contenders = {
         "swarmcomm edge/2d": lambda n: time_swarmcomm("edge", "2d", n, args.steps),
         "swarmcomm link/2dsp": lambda n: time_swarmcomm("link", "2dsp", n, args.steps),
-        "VMAS 1.5.2": lambda n: time_vmas(n, args.steps),
+        "VMAS, wall lines": lambda n: time_vmas(n, args.steps, "lines"),
+        "VMAS, world bounds": lambda n: time_vmas(n, args.steps, "bounds"),
     }
     best: dict[str, dict[int, float]] = {name: {} for name in contenders}
     for _ in range(args.rounds):
@@ -187,7 +189,8 @@ def main() -> None:
     for name, rates in best.items():
         print(f"{name:22s}" + "".join(f"{rates[n]:14,.0f}" for n in args.n_envs))
     peak = {name: max(rates.values()) for name, rates in best.items()}
-    edge, link, vmas = peak["swarmcomm edge/2d"], peak["swarmcomm link/2dsp"], peak["VMAS 1.5.2"]
+    edge, link = peak["swarmcomm edge/2d"], peak["swarmcomm link/2dsp"]
+    vmas = max(peak["VMAS, wall lines"], peak["VMAS, world bounds"])  # the faster VMAS
     print(f"\nat each one's best number of arenas: swarmcomm edge/2d / VMAS = {edge / vmas:.2f}x")
     print(f"swarmcomm link/2dsp / edge/2d = {link / edge:.2f}x")
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from swarmcomm.host_memory import keep_large_blocks
 from swarmcomm.protocols import HistogramConfig, Protocol, get_protocol
 from swarmcomm.protocols.scene_features import encode_path_length, shortest_paths
 from swarmcomm.sim import COLIAS, SwarmWorld, random_placement
@@ -77,6 +78,7 @@ class SwarmEnv:
     def __init__(self, config: EnvConfig, auto_reset: bool = True) -> None:
         self.config = config
         self.auto_reset = auto_reset
+        keep_large_blocks()
         self.task: Task = get_task(config.task)
         self.protocol: Protocol = get_protocol(config.protocol)
         self.spec = COLIAS
@@ -331,3 +333,13 @@ def make_env(
         raise ValueError(f"unknown parameter(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
     config = EnvConfig(task, protocol, history, n_agents, n_envs, seed, **params)
     return SwarmEnv(config, auto_reset=auto_reset)
+
+
+def compile_kernels() -> None:
+    """Compile the simulator's kernels now (numba; each is compiled on first use and cached
+    beside its source): one step of the edge task with ``2d`` and of the link task with
+    ``2dsp`` reaches all of them. The container image runs this when it is built."""
+    for task, protocol in (("edge", "2d"), ("link", "2dsp")):
+        env = make_env(task, protocol, 1)
+        env.reset()
+        env.step(np.zeros((1, env.n_agents, ACT_DIM)))

@@ -19,10 +19,10 @@ import numpy as np
 import torch
 
 from swarmcomm.env import SwarmEnv
+from swarmcomm.host_memory import keep_large_blocks
 from swarmcomm.learn.advantages import gae
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.devices import resolve_device, to_cpu
-from swarmcomm.learn.host_memory import keep_large_blocks
 from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
 from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
 from swarmcomm.tasks import metric_names
@@ -106,7 +106,8 @@ class Trainer:
         if self.rollout_device != self.device:
             self.actor = copy.deepcopy(self.policy).to(self.rollout_device).requires_grad_(False)
         self.input_moments = RunningMoments(pair_dim, self.device) if config.obs_norm else None
-        self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr)
+        # foreach: one multi-tensor op per part of the step instead of one per tensor
+        self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr, foreach=True)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.iteration = 0
         self.env_steps = 0

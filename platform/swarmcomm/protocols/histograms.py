@@ -7,6 +7,7 @@ neighbour straight ahead falls in bearing bin ``n_bearing // 2`` and one on the 
 """
 
 import numpy as np
+from numba import njit
 
 from swarmcomm.sim.neighbors import Pairs, find_pairs
 
@@ -61,11 +62,32 @@ def histogram_from_pairs(
     Returns:
         float64 ``[n_envs * n_agents, n_distance, n_bearing]``.
     """
-    close = pairs.within(radius)
-    n_cells = n_distance * n_bearing
-    cells = pair_cells(close, angles, radius, n_distance, n_bearing)
-    counts = np.bincount(close.first * n_cells + cells, minlength=pairs.n_robots * n_cells)
-    return counts.reshape(pairs.n_robots, n_distance, n_bearing).astype(np.float64)
+    counts = np.zeros((pairs.n_robots, n_distance, n_bearing))
+    headings = np.ascontiguousarray(angles, dtype=np.float64).reshape(-1)
+    _count_neighbours(pairs.first, pairs.offset, pairs.distance, headings, radius, counts)
+    return counts
+
+
+@njit(cache=True)
+def _count_neighbours(first, offset, distance, headings, radius, counts):
+    """`histogram_from_pairs` pair by pair into ``counts`` ``[R, n_distance, n_bearing]``."""
+    _, n_distance, n_bearing = counts.shape
+    for p in range(len(first)):
+        if distance[p] <= radius:
+            a = first[p]
+            d, b = cell_of(offset[p], distance[p], headings[a], radius, n_distance, n_bearing)
+            counts[a, d, b] += 1.0
+
+
+@njit(cache=True)
+def cell_of(offset, distance, heading, radius, n_distance, n_bearing):
+    """The (distance, bearing) bin of one neighbour at ``offset`` ``[2]``, as `distance_bin`,
+    `bearing_bin` and `relative_bearing` give it, for compiled callers."""
+    d = min(int(distance * (n_distance / radius)), n_distance - 1)
+    world = np.arctan2(offset[1], offset[0])
+    bearing = (world - heading + np.pi) % (2 * np.pi) - np.pi
+    b = int(np.floor((bearing + np.pi) * (n_bearing / (2 * np.pi))))
+    return d, min(max(b, 0), n_bearing - 1)
 
 
 def neighbor_histogram_2d(

@@ -3,14 +3,15 @@
 A robot within ``radius`` of a point measures its distance to it. Every robot announces the
 shortest path length it knows; a receiver adds its distance to the sender and keeps the minimum.
 The fixed point of this exchange is the shortest-path length over the graph whose edges join
-robots (and points) at most ``radius`` apart, which we compute directly by vectorized
-Bellman-Ford relaxation over all arenas at once.
+robots (and points) at most ``radius`` apart, which we compute directly by Bellman-Ford
+relaxation over the pairs of all arenas at once (compiled).
 """
 
 import numpy as np
+from numba import njit
 
-from swarmcomm.protocols.histograms import pair_cells
-from swarmcomm.sim.neighbors import Pairs, find_pairs, segment_min
+from swarmcomm.protocols.histograms import cell_of
+from swarmcomm.sim.neighbors import Pairs, find_pairs
 
 
 def shortest_paths_from_pairs(
@@ -24,17 +25,29 @@ def shortest_paths_from_pairs(
     Returns:
         ``[n_envs * n_agents, n_points]`` metres, ``inf`` where no chain reaches the point.
     """
-    links = pairs.within(radius)
-    dist = point_distances.reshape(pairs.n_robots, -1)
-    lengths = np.where(dist <= radius, dist, np.inf)
-    hop = links.distance[:, None]
-    for _ in range(pairs.n_agents):
-        via = segment_min(lengths[links.second] + hop, links.first, pairs.n_robots, np.inf)
-        improved = np.minimum(lengths, via)
-        if np.array_equal(improved, lengths):
-            break
-        lengths = improved
+    distances = np.ascontiguousarray(point_distances, dtype=np.float64)
+    lengths = np.where(distances <= radius, distances, np.inf).reshape(pairs.n_robots, -1)
+    _relax(pairs.first, pairs.second, pairs.distance, radius, pairs.n_agents, lengths)
     return lengths
+
+
+@njit(cache=True)
+def _relax(first, second, distance, radius, n_agents, lengths):
+    """Shorten ``lengths`` ``[R, n_points]`` in place along the pairs within ``radius`` until
+    nothing changes (a chain has fewer than ``n_agents`` hops). Every length is a sum taken from
+    the point outwards, hop by hop, so the result does not depend on the order of relaxation."""
+    for _ in range(n_agents):
+        changed = False
+        for p in range(len(first)):
+            if distance[p] <= radius:
+                a, b = first[p], second[p]
+                for k in range(lengths.shape[1]):
+                    via = lengths[b, k] + distance[p]
+                    if via < lengths[a, k]:
+                        lengths[a, k] = via
+                        changed = True
+        if not changed:
+            return
 
 
 def shortest_path_lengths(positions: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
@@ -74,11 +87,28 @@ def shortest_path_partition(
         ``[n_envs * n_agents, n_points, n_distance, n_bearing]`` metres, ``inf`` in cells with
         no neighbour or only neighbours without a path.
     """
-    close = pairs.within(radius)
-    n_points = lengths.shape[1]
-    n_cells = n_distance * n_bearing
-    cells = pair_cells(close, angles, radius, n_distance, n_bearing)
-    partition = np.full((pairs.n_robots * n_cells, n_points), np.inf)
-    np.minimum.at(partition, close.first * n_cells + cells, lengths[close.second])
-    partition = partition.reshape(pairs.n_robots, n_distance, n_bearing, n_points)
-    return np.moveaxis(partition, -1, 1)
+    partition = np.full((pairs.n_robots, lengths.shape[1], n_distance, n_bearing), np.inf)
+    headings = np.ascontiguousarray(angles, dtype=np.float64).reshape(-1)
+    _partition(
+        pairs.first,
+        pairs.second,
+        pairs.offset,
+        pairs.distance,
+        headings,
+        lengths,
+        radius,
+        partition,
+    )
+    return partition
+
+
+@njit(cache=True)
+def _partition(first, second, offset, distance, headings, lengths, radius, partition):
+    """`shortest_path_partition` pair by pair into ``partition`` ``[R, n_points, nd, nb]``."""
+    _, n_points, n_distance, n_bearing = partition.shape
+    for p in range(len(first)):
+        if distance[p] <= radius:
+            a = first[p]
+            d, b = cell_of(offset[p], distance[p], headings[a], radius, n_distance, n_bearing)
+            for k in range(n_points):
+                partition[a, k, d, b] = min(partition[a, k, d, b], lengths[second[p], k])

@@ -11,8 +11,9 @@ Encodings (all float, fixed size whatever the number of neighbours):
 """
 
 import numpy as np
+from numba import njit, vectorize
 
-from swarmcomm.protocols.histograms import histogram_from_pairs, relative_bearing
+from swarmcomm.protocols.histograms import histogram_from_pairs
 from swarmcomm.protocols.path_lengths import shortest_paths_from_pairs
 from swarmcomm.protocols.registry import HistogramConfig
 from swarmcomm.sim.scene import Scene
@@ -36,18 +37,34 @@ def shortest_paths(scene: Scene, radius: float) -> np.ndarray:
     )
 
 
-def encode_path_length(length: np.ndarray, radius: float) -> np.ndarray:
-    """``1 / (1 + length / radius)``; 0 for ``inf``."""
+@vectorize(["float64(float64, float64)"], cache=True)
+def encode_path_length(length: float, radius: float) -> float:
+    """``1 / (1 + length / radius)``; 0 for ``inf`` (a ufunc: any shapes that broadcast)."""
+    if length == np.inf:
+        return 0.0
     return 1.0 / (1.0 + length / radius)
 
 
 def own_point_view(scene: Scene, radius: float) -> np.ndarray:
     """``[n_robots, n_points, 4]``: visible, distance / radius, cos and sin of the bearing."""
     offsets = scene.point_offsets().reshape(scene.n_envs * scene.n_agents, -1, 2)
-    distance = np.linalg.norm(offsets, axis=-1)
-    bearing = relative_bearing(offsets, scene.angles.reshape(-1, 1))
-    visible = distance <= radius
-    view = np.stack(
-        [np.ones_like(distance), distance / radius, np.cos(bearing), np.sin(bearing)], axis=-1
-    )
-    return np.where(visible[..., None], view, 0.0)
+    view = np.zeros((*offsets.shape[:2], 4))
+    headings = np.ascontiguousarray(scene.angles).reshape(-1)
+    _own_view(np.ascontiguousarray(offsets), headings, radius, view)
+    return view
+
+
+@njit(cache=True)
+def _own_view(offsets, headings, radius, view):
+    """`own_point_view` into ``view`` ``[R, n_points, 4]`` (zeros beyond ``radius``), the bearing
+    as `relative_bearing` gives it."""
+    for r in range(offsets.shape[0]):
+        for k in range(offsets.shape[1]):
+            dx, dy = offsets[r, k, 0], offsets[r, k, 1]
+            distance = np.sqrt(dx * dx + dy * dy)
+            if distance <= radius:
+                bearing = (np.arctan2(dy, dx) - headings[r] + np.pi) % (2 * np.pi) - np.pi
+                view[r, k, 0] = 1.0
+                view[r, k, 1] = distance / radius
+                view[r, k, 2] = np.cos(bearing)
+                view[r, k, 3] = np.sin(bearing)

@@ -10,6 +10,7 @@ grows with the number of close pairs rather than with the square of the swarm si
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 DENSE_MAX_AGENTS = 48  # above this, the k-d tree beats the dense test
@@ -81,19 +82,38 @@ def find_pairs(positions: np.ndarray, cutoff: float) -> Pairs:
 
 
 def _dense_pairs(positions: np.ndarray, cutoff: float) -> Pairs:
-    """All-pairs test per arena, ``[n_envs, n_agents, n_agents]`` at once."""
+    """All-pairs test per arena."""
     n_envs, n_agents, _ = positions.shape
-    dx = positions[:, None, :, 0] - positions[:, :, None, 0]  # [e, i, j] = x_j - x_i
-    dy = positions[:, None, :, 1] - positions[:, :, None, 1]
-    dist2 = dx * dx + dy * dy
-    close = dist2 <= cutoff * cutoff
-    close[:, np.arange(n_agents), np.arange(n_agents)] = False
-    flat_close = np.flatnonzero(close)  # row-major: sorted by (env, i, j)
-    env_i, j = np.divmod(flat_close, n_agents)
-    offset = np.stack([dx.reshape(-1)[flat_close], dy.reshape(-1)[flat_close]], axis=1)
-    distance = np.sqrt(dist2.reshape(-1)[flat_close])
-    env = env_i // n_agents
-    return Pairs(env_i, env * n_agents + j, offset, distance, n_envs, n_agents)
+    first, second, offset, distance = _dense_pair_kernel(
+        np.ascontiguousarray(positions), cutoff * cutoff
+    )
+    return Pairs(first, second, offset, distance, n_envs, n_agents)
+
+
+@njit(cache=True)
+def _dense_pair_kernel(positions, cutoff2):
+    """Every ordered pair of an arena's robots within ``sqrt(cutoff2)``, in (env, i, j) order:
+    flat indices ``a``, ``b``, the offsets ``x_b - x_a`` ``[P, 2]`` and the distances ``[P]``."""
+    n_envs, n_agents, _ = positions.shape
+    most = n_envs * n_agents * (n_agents - 1)
+    first = np.empty(most, np.int64)
+    second = np.empty(most, np.int64)
+    offset = np.empty((most, 2))
+    distance = np.empty(most)
+    count = 0
+    for e in range(n_envs):
+        for i in range(n_agents):
+            for j in range(n_agents):
+                dx = positions[e, j, 0] - positions[e, i, 0]
+                dy = positions[e, j, 1] - positions[e, i, 1]
+                dist2 = dx * dx + dy * dy
+                if j != i and dist2 <= cutoff2:
+                    first[count] = e * n_agents + i
+                    second[count] = e * n_agents + j
+                    offset[count, 0], offset[count, 1] = dx, dy
+                    distance[count] = np.sqrt(dist2)
+                    count += 1
+    return first[:count], second[:count], offset[:count], distance[:count]
 
 
 def _tree_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:

@@ -1,6 +1,7 @@
-"""IR proximity sensors: ray casts against the other robots and the arena walls, in numpy."""
+"""IR proximity sensors: ray casts against the other robots and the arena walls, compiled."""
 
 import numpy as np
+from numba import njit
 
 from swarmcomm.sim.neighbors import Pairs, find_pairs
 from swarmcomm.sim.robot import COLIAS, RobotSpec
@@ -30,58 +31,51 @@ def ir_readings(
     n_envs, n_agents, _ = positions.shape
     if pairs is None:
         pairs = find_pairs(positions, spec.sensing_reach)
-    # Beam directions in world coordinates by angle addition: [E, N, B].
-    heading_cos, heading_sin = np.cos(angles)[..., None], np.sin(angles)[..., None]
-    beam_cos, beam_sin = np.cos(spec.beam_angles), np.sin(spec.beam_angles)
-    cos = heading_cos * beam_cos - heading_sin * beam_sin
-    sin = heading_sin * beam_cos + heading_cos * beam_sin
-    hit = _wall_hit_distance(positions, cos, sin, arena_size)
-    robot_hit = _robot_hit_distance(
-        pairs, heading_cos.reshape(-1), heading_sin.reshape(-1), spec.beam_angles, spec.radius
+    readings = np.empty((n_envs * n_agents, spec.n_beams))
+    _beam_readings(
+        np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2),
+        np.ascontiguousarray(angles, dtype=np.float64).reshape(-1),
+        float(arena_size),
+        spec.beam_angles,
+        spec.beam_ranges,
+        spec.radius,
+        pairs.first,
+        pairs.offset,
+        pairs.distance,
+        readings,
     )
-    hit = np.minimum(hit, robot_hit.reshape(n_envs, n_agents, -1))
-    free = hit - spec.radius  # from the surface
-    reading = np.divide(free, spec.beam_ranges, out=free)
-    return np.clip(reading, 0.0, 1.0, out=reading)
+    return readings.reshape(n_envs, n_agents, spec.n_beams)
 
 
-def _wall_hit_distance(
-    positions: np.ndarray, cos: np.ndarray, sin: np.ndarray, arena_size: float
-) -> np.ndarray:
-    """Distance from the centre along each beam to the arena boundary, ``[E, N, B]``."""
-    x = positions[..., 0:1]
-    y = positions[..., 1:2]
-    with np.errstate(divide="ignore"):
-        inv_cos, inv_sin = 1.0 / cos, 1.0 / sin  # +-inf for beams parallel to a wall
-    # Of the two walls across each axis, the one ahead gives the positive distance.
-    tx = np.maximum((arena_size - x) * inv_cos, -x * inv_cos)
-    ty = np.maximum((arena_size - y) * inv_sin, -y * inv_sin)
-    return np.minimum(tx, ty)
-
-
-def _robot_hit_distance(
-    pairs: Pairs,
-    heading_cos: np.ndarray,
-    heading_sin: np.ndarray,
-    beam_angles: np.ndarray,
-    radius: float,
-) -> np.ndarray:
-    """Distance from each robot's centre along each beam to the nearest other robot's disc.
-
-    Args:
-        heading_cos, heading_sin: ``[n_robots]``; beam_angles: ``[B]`` in the robot frame.
-    Returns:
-        ``[n_robots, B]``, ``inf`` where no robot lies on the beam.
-    """
-    a = pairs.first
-    hc, hs = heading_cos[a], heading_sin[a]
-    ahead = pairs.offset[:, 0] * hc + pairs.offset[:, 1] * hs  # neighbour in the robot frame
-    left = pairs.offset[:, 1] * hc - pairs.offset[:, 0] * hs
-    along = ahead[:, None] * np.cos(beam_angles) + left[:, None] * np.sin(beam_angles)  # [P, B]
-    half_chord2 = radius * radius - pairs.distance[:, None] ** 2 + along**2
-    pair_index, beam = np.nonzero((along > 0) & (half_chord2 >= 0))  # few: beams are sparse
-    entry = along[pair_index, beam] - np.sqrt(half_chord2[pair_index, beam])
-    n_beams = len(beam_angles)
-    hit = np.full(pairs.n_robots * n_beams, np.inf)
-    np.minimum.at(hit, a[pair_index] * n_beams + beam, entry)
-    return hit.reshape(pairs.n_robots, n_beams)
+@njit(cache=True, error_model="numpy")  # numpy's: x / 0 is inf, not an exception
+def _beam_readings(
+    positions, angles, arena_size, beam_angles, beam_ranges, radius, first, offset, distance, out
+):
+    """`ir_readings` for robots ``[R]`` and pairs ``[P]`` into ``out`` ``[R, B]``, robot by robot:
+    the distance from the centre along each beam to the nearer of the arena boundary and the
+    first other robot's disc, then the reading of the free distance from the surface."""
+    n_robots, n_beams = out.shape
+    beam_cos, beam_sin = np.cos(beam_angles), np.sin(beam_angles)
+    heading_cos, heading_sin = np.cos(angles), np.sin(angles)
+    for r in range(n_robots):
+        x, y = positions[r, 0], positions[r, 1]
+        for b in range(n_beams):  # beam directions in world coordinates by angle addition
+            cos = heading_cos[r] * beam_cos[b] - heading_sin[r] * beam_sin[b]
+            sin = heading_sin[r] * beam_cos[b] + heading_cos[r] * beam_sin[b]
+            inv_cos, inv_sin = 1.0 / cos, 1.0 / sin  # +-inf for beams parallel to a wall
+            # Of the two walls across each axis, the one ahead gives the positive distance.
+            tx = max((arena_size - x) * inv_cos, -x * inv_cos)
+            ty = max((arena_size - y) * inv_sin, -y * inv_sin)
+            out[r, b] = min(tx, ty)
+    for p in range(len(first)):  # the neighbour's disc, in the robot's frame
+        a = first[p]
+        ahead = offset[p, 0] * heading_cos[a] + offset[p, 1] * heading_sin[a]
+        left = offset[p, 1] * heading_cos[a] - offset[p, 0] * heading_sin[a]
+        for b in range(n_beams):
+            along = ahead * beam_cos[b] + left * beam_sin[b]
+            half_chord2 = radius * radius - distance[p] ** 2 + along**2
+            if along > 0 and half_chord2 >= 0:
+                out[a, b] = min(out[a, b], along - np.sqrt(half_chord2))
+    for r in range(n_robots):
+        for b in range(n_beams):
+            out[r, b] = min(max((out[r, b] - radius) / beam_ranges[b], 0.0), 1.0)

@@ -12,6 +12,7 @@ pymunk integrates together with the contacts between robots and with the walls.
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from numba import njit
 
 from swarmcomm.sim.robot import COLIAS, RobotSpec
 
@@ -77,9 +78,14 @@ class _Shard:
         buffer.set_float_buf(rows)
         pb.set_space_bodies(self.space, fields, buffer)
 
-    def apply_wrench(self, wrench: np.ndarray) -> None:
-        """Set force and torque ``[n_robots, 3]`` for the next sub-step."""
-        self._wrench[: self.n_robots] = wrench
+    def apply_wheel_forces(
+        self, thrust: np.ndarray, turn: np.ndarray, constants: tuple[float, float, float, float]
+    ) -> None:
+        """Set every robot's force and torque for the next sub-step from its wheels' thrust
+        ``[n_robots]`` (N) and turning torque ``[n_robots]`` (N m) and its current velocity
+        (see `SwarmWorld.step`; ``constants`` as `_wheel_constants` gives them)."""
+        state = self.get(_READ_STATE, 4)
+        _wheel_wrench(state, thrust, turn, *constants, self._wrench)
         pb.set_space_bodies(self.space, _WRITE_WRENCH, self._wrench_buffer)
 
 
@@ -185,25 +191,19 @@ class SwarmWorld:
             wheels: ``[n_envs, n_agents, 2]`` (left, right) in [-1, 1], the fraction of the
                 maximum wheel force; values outside are clipped.
         """
-        spec, dt = self.spec, self.sub_dt
+        spec = self.spec
         wheels = np.clip(np.asarray(wheels, dtype=np.float64), -1.0, 1.0).reshape(-1, 2)
         thrust = (wheels[:, 0] + wheels[:, 1]) * spec.max_wheel_force
         turn = (wheels[:, 1] - wheels[:, 0]) * spec.max_wheel_force * 0.5 * spec.wheel_base
-        max_side_force = spec.lateral_friction * spec.mass * spec.gravity
-        side_gain = spec.mass / dt  # force that cancels a sideways velocity in one sub-step
-        wrench = np.empty((self.n_robots, 3))
+        shards = [
+            (shard, thrust[robots], turn[robots])
+            for shard, robots in zip(self._shards, self._robot_slices, strict=True)
+        ]
+        constants = _wheel_constants(spec, self.sub_dt)
         for _ in range(self.substeps):
-            state = self._get(_READ_STATE, 4)
-            cos, sin = np.cos(state[:, 0]), np.sin(state[:, 0])
-            vx, vy, omega = state[:, 1], state[:, 2], state[:, 3]
-            forward = thrust - spec.linear_damping * (vx * cos + vy * sin)
-            side = np.clip(-side_gain * (vy * cos - vx * sin), -max_side_force, max_side_force)
-            wrench[:, 0] = forward * cos - side * sin
-            wrench[:, 1] = forward * sin + side * cos
-            wrench[:, 2] = turn - spec.angular_damping * omega
-            for shard, robot_slice in zip(self._shards, self._robot_slices, strict=True):
-                shard.apply_wrench(wrench[robot_slice])
-                shard.space.step(dt)
+            for shard, shard_thrust, shard_turn in shards:
+                shard.apply_wheel_forces(shard_thrust, shard_turn, constants)
+                shard.space.step(self.sub_dt)
         self._read_pose()
 
     def velocities(self) -> np.ndarray:
@@ -257,3 +257,27 @@ def _add_arena(
 def _wrap(angle: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def _wheel_constants(spec: RobotSpec, sub_dt: float) -> tuple[float, float, float, float]:
+    """The wheel model's linear damping (N s/m), rotational damping (N m s), the gain of the
+    force that cancels a sideways velocity in one sub-step (N s/m) and that force's cap (N)."""
+    max_side_force = spec.lateral_friction * spec.mass * spec.gravity
+    return spec.linear_damping, spec.angular_damping, spec.mass / sub_dt, max_side_force
+
+
+@njit(cache=True)
+def _wheel_wrench(
+    state, thrust, turn, linear_damping, angular_damping, side_gain, max_side_force, out
+):
+    """The wheel model's force and torque of each robot into ``out`` ``[>= R, 3]``, from its
+    ``state`` ``[R, 4]`` (angle, vx, vy, omega): wheel thrust minus damping along the heading, a
+    capped sideways friction that cancels sliding, wheel torque minus rotational damping."""
+    for r in range(len(thrust)):
+        cos, sin = np.cos(state[r, 0]), np.sin(state[r, 0])
+        vx, vy, omega = state[r, 1], state[r, 2], state[r, 3]
+        forward = thrust[r] - linear_damping * (vx * cos + vy * sin)
+        side = min(max(-side_gain * (vy * cos - vx * sin), -max_side_force), max_side_force)
+        out[r, 0] = forward * cos - side * sin
+        out[r, 1] = forward * sin + side * cos
+        out[r, 2] = turn[r] - angular_damping * omega

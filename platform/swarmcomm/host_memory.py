@@ -1,11 +1,13 @@
-"""How the host allocator treats the update's large, short-lived tensors.
+"""How the host allocator treats large, short-lived arrays: the update's tensors and the
+simulator's per-step arrays.
 
 A full-batch tensor of the update is tens of MiB (80,000 samples x 128 units x 4 bytes is 40
-MiB). glibc's malloc gives every block over 32 MiB its own ``mmap`` and returns it to the kernel
-on ``free``, so each such tensor costs a fresh page fault for every 4 KiB it touches: an
-elementwise operation on it ran 7x slower than on reused memory, and the whole update 15 %
+MiB); a step of 256 arenas makes arrays of a few MiB. glibc's malloc gives a block that large
+its own ``mmap`` and returns it to the kernel on ``free``, so each such array costs a fresh page
+fault for every 4 KiB it touches: an elementwise operation on a 40 MiB tensor ran 7x slower than
+on reused memory, the whole update 15 % slower, and a step of link/2dsp at 256 arenas 30 %
 slower. Keeping such blocks in the heap, and freed memory with the process, removes that and
-leaves every number as it was.
+leaves every number as it was. `SwarmEnv` and `Trainer` ask for it.
 """
 
 import ctypes

@@ -1,4 +1,4 @@
-"""The trainer's tuning of the host allocator for the update's large tensors."""
+"""The tuning of the host allocator for large short-lived arrays (host_memory)."""
 
 import subprocess
 import sys
@@ -17,7 +17,7 @@ class Info(ctypes.Structure):  # glibc's struct mallinfo2
 libc = ctypes.CDLL("libc.so.6")
 libc.mallinfo2.restype = Info
 if sys.argv[1] == "keep":
-    from swarmcomm.learn.host_memory import keep_large_blocks
+    from swarmcomm.host_memory import keep_large_blocks
     assert keep_large_blocks()
 y = torch.ones(10_000_000)
 print(libc.mallinfo2().hblkhd)  # bytes in blocks of their own mmap
