@@ -12,9 +12,9 @@ Optionally (a departure from the paper, ``obs_norm``) each pair is standardized 
 statistics held as buffers (identity by default) before the shared layers. `CentralValueNet` is
 the other departure: a value of the arena's global state instead of a robot's history.
 
-The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh`` (the parameters, and a plain
-reference); the forward passes evaluate them in the equal sigmoid form of
-`swarmcomm.learn.sigmoid_form`, which is faster on a CPU.
+The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``. On the CPU the forward passes
+evaluate them in the equal sigmoid form of `swarmcomm.learn.sigmoid_form`, which is faster
+there; on a GPU as they are, which launches fewer kernels.
 """
 
 import math
@@ -71,24 +71,30 @@ class HistoryNet(nn.Module):
 
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
-        return to_tanh(self._encode_sigmoid(pairs))
+        embedded = self._embed(pairs)
+        return to_tanh(embedded) if embedded.is_cpu else embedded
 
-    def _encode_sigmoid(self, pairs: torch.Tensor) -> torch.Tensor:
-        """`encode` in sigmoid form: ``(1 + embedding) / 2``."""
+    def _embed(self, pairs: torch.Tensor) -> torch.Tensor:
+        """`encode` as `_head` reads it: on the CPU in sigmoid form, ``(1 + embedding) / 2``
+        (faster there), elsewhere the tanh layers themselves (fewer kernels on a GPU)."""
         if self.standardizing:  # obs_norm; else raw inputs, at no cost
             pairs = ((pairs - self.input_mean) / self.input_std).clamp(
                 -self.input_clip, self.input_clip
             )
+        if not pairs.is_cpu:
+            return self.pair_encoder(pairs)
         hidden = tanh_layer(pairs, self.pair_encoder[0], from_sigmoid=False)
         return tanh_layer(hidden, self.pair_encoder[2], from_sigmoid=True)
 
     def _head(self, embedded: torch.Tensor) -> torch.Tensor:
-        """The head on concatenated embeddings in sigmoid form ``[..., H * E] -> [..., out]``."""
+        """The head on concatenated embeddings (from `_embed`) ``[..., H * E] -> [..., out]``."""
+        if not embedded.is_cpu:
+            return self.head(embedded)
         hidden = tanh_layer(embedded, self.head[0], from_sigmoid=True)
         return affine(hidden, self.head[2], from_sigmoid=True)
 
     def forward(self, histories: torch.Tensor) -> torch.Tensor:
-        embedded = self._encode_sigmoid(histories)  # [..., H, E]
+        embedded = self._embed(histories)  # [..., H, E]
         return self._head(embedded.flatten(start_dim=-2))
 
     def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
@@ -104,8 +110,8 @@ class HistoryNet(nn.Module):
             ``[T, B, out_dim]``, equal to ``forward`` on the zero-padded windows.
         """
         steps = pairs.shape[0]
-        embedded = self._encode_sigmoid(pairs)  # [T, B, E]
-        padding = self._encode_sigmoid(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
+        embedded = self._embed(pairs)  # [T, B, E]
+        padding = self._embed(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
         padded = torch.cat([padding[: self.history - 1], embedded])  # [T + H - 1, B, E]
         windows = [padded[k : k + steps] for k in range(self.history)]  # oldest first
         return self._head(torch.cat(windows, dim=-1))
@@ -222,6 +228,8 @@ class CentralValueNet(StandardizedValue):
         )
 
     def normalized(self, states: torch.Tensor) -> torch.Tensor:
+        if not states.is_cpu:
+            return self.net(states).squeeze(-1)
         first, second, out = self.net[0], self.net[2], self.net[4]
         hidden = tanh_layer(states, first, from_sigmoid=False)
         hidden = tanh_layer(hidden, second, from_sigmoid=True)
