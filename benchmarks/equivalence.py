@@ -6,7 +6,7 @@ code and by the new: each arm's final returns side by side, their difference wit
     SWARMCOMM_RESULTS=old-store platform import results/reference
     # the new arm: the same cells, trained by this tree into a fresh store
     SWARMCOMM_RESULTS=new-store platform sweep speed-equivalence
-    python benchmarks/equivalence.py old-store/mlflow.db new-store/mlflow.db [--sweep speed-equivalence]
+    python benchmarks/equivalence.py old-store/mlflow.db new-store/mlflow.db [--sweep NAME]
 
 A cell's run key is a hash of its config, not of the code, so both stores hold runs under the
 same keys. Final return: the mean of a run's last 10 iterations (as in REPRODUCTION.md).

@@ -31,6 +31,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch.utils._python_dispatch import TorchDispatchMode  # noqa: E402
 
+import swarmcomm.learn.policy as policy_module  # noqa: E402
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
 from swarmcomm.learn.advantages import gae  # noqa: E402
@@ -104,8 +105,8 @@ class OpCounter(TorchDispatchMode):
 
 def count_update_ops(config: TrainConfig) -> Counter[str]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device,
-    with Adam as it runs on CUDA (one multi-tensor op per part of its step; per tensor is the
-    CPU's default), so that a CPU machine counts what a GPU would launch."""
+    with Adam multi-tensor and the tanh layers as they run on CUDA (not in the CPU's sigmoid
+    form), so that a CPU machine counts what a GPU would launch."""
     trainer = Trainer(config)
     trainer.iterate()
     for group in trainer.optimizer.param_groups:
@@ -113,8 +114,12 @@ def count_update_ops(config: TrainConfig) -> Counter[str]:
     rollout = trainer.collect()
     counter = OpCounter()
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
-    with parts_wrapped(counter.wrap, labels), counter:
-        trainer.update(rollout)
+    policy_module.SIGMOID_FORM_ON_CPU = False  # a GPU runs the tanh layers as they are
+    try:
+        with parts_wrapped(counter.wrap, labels), counter:
+            trainer.update(rollout)
+    finally:
+        policy_module.SIGMOID_FORM_ON_CPU = True
     return counter.counts
 
 

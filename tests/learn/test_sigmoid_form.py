@@ -3,6 +3,7 @@
 import torch
 from torch import nn
 
+import swarmcomm.learn.policy as policy_module
 from swarmcomm.learn import HistoryPolicy
 from swarmcomm.learn.policy import CentralValueNet
 from swarmcomm.learn.sigmoid_form import affine, tanh_layer, to_tanh
@@ -71,3 +72,12 @@ def test_second_derivatives_match_the_tanh_network():
     plain = hessian_vector(plain_tanh_net(policy.net, histories))
     for a, b in zip(fast, plain, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-11)
+
+
+def test_without_the_sigmoid_form_the_cpu_runs_the_tanh_layers_as_they_are(monkeypatch):
+    """What a GPU runs (and what the kernel count of benchmarks/train_iteration.py counts)."""
+    torch.manual_seed(4)
+    policy = HistoryPolicy(history=2, pair_dim=43)
+    histories = torch.randn(16, 2, 43)
+    monkeypatch.setattr(policy_module, "SIGMOID_FORM_ON_CPU", False)
+    assert torch.equal(policy.mean_action(histories), plain_tanh_net(policy.net, histories))

@@ -24,6 +24,13 @@ from torch import nn
 
 from swarmcomm.learn.sigmoid_form import affine, tanh_layer, to_tanh
 
+SIGMOID_FORM_ON_CPU = True
+"""Evaluate the tanh layers in sigmoid form on the CPU (the same function, faster there)."""
+
+
+def _sigmoid_form(x: torch.Tensor) -> bool:
+    return SIGMOID_FORM_ON_CPU and x.is_cpu
+
 
 class HistoryNet(nn.Module):
     """Weight-shared pair encoder + concatenation + head: ``[..., H, D] -> [..., out_dim]``."""
@@ -72,7 +79,7 @@ class HistoryNet(nn.Module):
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
         embedded = self._embed(pairs)
-        return to_tanh(embedded) if embedded.is_cpu else embedded
+        return to_tanh(embedded) if _sigmoid_form(embedded) else embedded
 
     def _embed(self, pairs: torch.Tensor) -> torch.Tensor:
         """`encode` as `_head` reads it: on the CPU in sigmoid form, ``(1 + embedding) / 2``
@@ -81,14 +88,14 @@ class HistoryNet(nn.Module):
             pairs = ((pairs - self.input_mean) / self.input_std).clamp(
                 -self.input_clip, self.input_clip
             )
-        if not pairs.is_cpu:
+        if not _sigmoid_form(pairs):
             return self.pair_encoder(pairs)
         hidden = tanh_layer(pairs, self.pair_encoder[0], from_sigmoid=False)
         return tanh_layer(hidden, self.pair_encoder[2], from_sigmoid=True)
 
     def _head(self, embedded: torch.Tensor) -> torch.Tensor:
         """The head on concatenated embeddings (from `_embed`) ``[..., H * E] -> [..., out]``."""
-        if not embedded.is_cpu:
+        if not _sigmoid_form(embedded):
             return self.head(embedded)
         hidden = tanh_layer(embedded, self.head[0], from_sigmoid=True)
         return affine(hidden, self.head[2], from_sigmoid=True)
@@ -228,7 +235,7 @@ class CentralValueNet(StandardizedValue):
         )
 
     def normalized(self, states: torch.Tensor) -> torch.Tensor:
-        if not states.is_cpu:
+        if not _sigmoid_form(states):
             return self.net(states).squeeze(-1)
         first, second, out = self.net[0], self.net[2], self.net[4]
         hidden = tanh_layer(states, first, from_sigmoid=False)
