@@ -4,9 +4,9 @@ Arenas live side by side in shared `pymunk.Space` objects (up to ``arenas_per_sp
 enough apart that they never interact; each space is read and written in bulk with
 `pymunk.batch`, so a control step costs a few calls into Chipmunk per space however many robots
 there are. (One space for everything is slower beyond ~64 arenas: Chipmunk's broad phase loses
-cache locality.) The wheel model (thrust, damping, lateral
-friction) is evaluated in numpy at every physics sub-step and handed to pymunk as forces, which
-pymunk integrates together with the contacts between robots and with the walls.
+cache locality.) The wheel model (thrust, damping, lateral friction) is evaluated by a compiled
+kernel (numba) at every physics sub-step and handed to pymunk as forces, which pymunk integrates
+together with the contacts between robots and with the walls.
 """
 
 import numpy as np
