@@ -1,7 +1,7 @@
 import numpy as np
 
 from helpers import random_swarm
-from swarmcomm.sim.neighbors import _dense_pairs, _tree_pairs, find_pairs, segment_min
+from swarmcomm.sim.neighbors import _dense_pairs, _tree_pairs, find_pairs
 
 
 def brute_pairs(positions, cutoff):
@@ -37,9 +37,3 @@ def test_large_swarm_uses_tree_and_stays_within_arenas(rng):
     pairs = find_pairs(positions, 0.3)
     assert (pairs.first // 200 == pairs.second // 200).all()
     assert len(pairs.first) == len(brute_pairs(positions, 0.3))
-
-
-def test_segment_min():
-    values = np.array([3.0, 1.0, 5.0, 2.0])
-    keys = np.array([0, 0, 2, 2])
-    np.testing.assert_array_equal(segment_min(values, keys, 4, np.inf), [1.0, np.inf, 2.0, np.inf])

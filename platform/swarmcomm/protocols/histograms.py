@@ -34,23 +34,6 @@ def bearing_bin(bearing: np.ndarray, n_bearing: int) -> np.ndarray:
     return np.clip(index, 0, n_bearing - 1)
 
 
-def pair_cells(
-    pairs: Pairs, angles: np.ndarray, radius: float, n_distance: int, n_bearing: int
-) -> np.ndarray:
-    """Flat histogram cell ``d * n_bearing + b`` of each neighbour as seen by its observer.
-
-    Args:
-        pairs: neighbour pairs, all within ``radius``.
-        angles: headings ``[n_envs, n_agents]``.
-    Returns:
-        int64 ``[P]``.
-    """
-    heading = angles.reshape(-1)[pairs.first]
-    d = distance_bin(pairs.distance, radius, n_distance)
-    b = bearing_bin(relative_bearing(pairs.offset, heading), n_bearing)
-    return d * n_bearing + b
-
-
 def histogram_from_pairs(
     pairs: Pairs, angles: np.ndarray, radius: float, n_distance: int = 4, n_bearing: int = 8
 ) -> np.ndarray:

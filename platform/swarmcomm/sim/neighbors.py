@@ -128,19 +128,3 @@ def _tree_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.nd
     second = np.concatenate([half[:, 1], half[:, 0]])
     order = np.lexsort((second, first))
     return first[order], second[order]
-
-
-def segment_min(values: np.ndarray, keys: np.ndarray, n_keys: int, fill: float) -> np.ndarray:
-    """Minimum of ``values`` per key, for keys sorted ascending.
-
-    Args:
-        values: ``[P, ...]``; keys: int ``[P]`` sorted ascending, in ``[0, n_keys)``.
-    Returns:
-        ``[n_keys, ...]`` with ``fill`` where a key has no value.
-    """
-    out = np.full((n_keys, *values.shape[1:]), fill, dtype=values.dtype)
-    if len(keys) == 0:
-        return out
-    starts = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
-    out[keys[starts]] = np.minimum.reduceat(values, starts, axis=0)
-    return out
