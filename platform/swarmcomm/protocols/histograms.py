@@ -67,8 +67,7 @@ def cell_of(offset, distance, heading, radius, n_distance, n_bearing):
     """The (distance, bearing) bin of one neighbour at ``offset`` ``[2]``, as `distance_bin`,
     `bearing_bin` and `relative_bearing` give it, for compiled callers."""
     d = min(int(distance * (n_distance / radius)), n_distance - 1)
-    world = np.arctan2(offset[1], offset[0])
-    bearing = (world - heading + np.pi) % (2 * np.pi) - np.pi
+    bearing = bearing_of(offset[0], offset[1], heading)
     b = int(np.floor((bearing + np.pi) * (n_bearing / (2 * np.pi))))
     return d, min(max(b, 0), n_bearing - 1)
 
@@ -94,3 +93,9 @@ def neighbor_histogram_2d(
     pairs = find_pairs(flat_pos, radius)
     counts = histogram_from_pairs(pairs, flat_angles, radius, n_distance, n_bearing)
     return counts.reshape(*batch, n_agents, n_distance, n_bearing)
+
+
+@njit(cache=True)
+def bearing_of(dx, dy, heading):
+    """`relative_bearing` of one offset ``(dx, dy)``, for compiled callers."""
+    return (np.arctan2(dy, dx) - heading + np.pi) % (2 * np.pi) - np.pi

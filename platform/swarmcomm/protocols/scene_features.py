@@ -13,7 +13,7 @@ Encodings (all float, fixed size whatever the number of neighbours):
 import numpy as np
 from numba import njit, vectorize
 
-from swarmcomm.protocols.histograms import histogram_from_pairs
+from swarmcomm.protocols.histograms import bearing_of, histogram_from_pairs
 from swarmcomm.protocols.path_lengths import shortest_paths_from_pairs
 from swarmcomm.protocols.registry import HistogramConfig
 from swarmcomm.sim.scene import Scene
@@ -63,7 +63,7 @@ def _own_view(offsets, headings, radius, view):
             dx, dy = offsets[r, k, 0], offsets[r, k, 1]
             distance = np.sqrt(dx * dx + dy * dy)
             if distance <= radius:
-                bearing = (np.arctan2(dy, dx) - headings[r] + np.pi) % (2 * np.pi) - np.pi
+                bearing = bearing_of(dx, dy, headings[r])
                 view[r, k, 0] = 1.0
                 view[r, k, 1] = distance / radius
                 view[r, k, 2] = np.cos(bearing)
