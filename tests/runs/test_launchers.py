@@ -124,7 +124,7 @@ def test_a_launcher_killed_mid_cell_is_taken_over_by_the_other(store):
     """kill -9 of one launcher and its worker while its cell trains: the other launcher, on the
     same host, resumes that cell at once from its checkpoint and finishes the grid."""
     (store / "experiments" / "grid.toml").write_text(
-        GRID.replace("history = [2]", "history = [2]\niterations = [8]")
+        GRID.replace("history = [2]", "history = [2]\niterations = [8]\nepisode_steps = [300]")
     )
     victim = launch("grid")
     time.sleep(1.0)

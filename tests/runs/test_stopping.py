@@ -13,11 +13,14 @@ from helpers import client_for
 from swarmcomm.runs.liveness import HOST_TAG, STALE_AFTER_S
 from swarmcomm.runs.registry import load_sweep, unique_cells
 
+# Each iteration of these cells takes about half a second here, so the signal finds both cells
+# mid-run even when the second worker starts seconds after the first.
 SLOW = """
 budget = "smoke"
 seeds = 1
 [overrides]
 iterations = 20
+episode_steps = 300
 checkpoint_every = 2
 [grid]
 task = ["edge"]

@@ -144,7 +144,9 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     from swarmcomm.runs.liveness import STALE_AFTER_S
 
     (store / "experiments" / "slow.toml").write_text(
-        SMOKE_FAST.replace("history = [2]", "history = [2]\niterations = [8]")
+        SMOKE_FAST.replace(
+            "history = [2]", "history = [2]\niterations = [8]\nepisode_steps = [300]"
+        )
     )
     env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
     command = [sys.executable, "-m", "swarmcomm.cli", "sweep", "slow", "--workers", "2"]
