@@ -144,8 +144,10 @@ def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
     env = trainer.env
     env.step = watch.wrap("simulation", env.step)
     env.reset = watch.wrap("simulation", env.reset)
-    trainer.actor.mean_action = watch.wrap("inference", trainer.actor.mean_action)
-    with parts_wrapped(watch.wrap, {"trpo_step": "trpo_step", "fit_value": "value_fit"}):
+    with (
+        inference_timed(trainer, watch),
+        parts_wrapped(watch.wrap, {"trpo_step": "trpo_step", "fit_value": "value_fit"}),
+    ):
         trainer.iterate()  # warm-up (and CUDA's first kernels)
         watch.totals.clear()
         rows = [trainer.iterate() for _ in range(iterations)]
@@ -158,17 +160,36 @@ def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
     }
 
 
+@contextlib.contextmanager
+def inference_timed(trainer: Trainer, watch: Stopwatch):
+    """While inside, the collection's action means count as "inference" (code before
+    `EpisodeActor` acted with the policy itself)."""
+    actor_class = getattr(policy_module, "EpisodeActor", None)
+    if actor_class is None:
+        trainer.actor.mean_action = watch.wrap("inference", trainer.actor.mean_action)
+        yield
+        return
+    original = actor_class.mean_action
+    actor_class.mean_action = watch.wrap("inference", original)
+    try:
+        yield
+    finally:
+        actor_class.mean_action = original
+
+
 def inference_step_ms(config: TrainConfig, device: torch.device, repeats: int = 200) -> float:
     """Milliseconds for one control step's mean actions of every robot, host arrays in and out."""
     trainer = Trainer(config.with_overrides(device="cpu", rollout_device="cpu"))
     policy = trainer.policy.to(device)
     obs = trainer.env.reset()
+    actor_class = getattr(policy_module, "EpisodeActor", None)
+    act = policy.mean_action if actor_class is None else actor_class(policy.net).mean_action
     with torch.no_grad():
-        for _ in range(10):
-            policy.mean_action(torch.from_numpy(obs).to(device)).cpu().numpy()
+        for _ in range(10):  # an episode actor's first step encodes whole windows, then the newest
+            act(torch.from_numpy(obs).to(device)).cpu().numpy()
         start = time.perf_counter()
         for _ in range(repeats):
-            policy.mean_action(torch.from_numpy(obs).to(device)).cpu().numpy()
+            act(torch.from_numpy(obs).to(device)).cpu().numpy()
     return (time.perf_counter() - start) / repeats * 1e3
 
 

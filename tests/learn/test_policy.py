@@ -1,6 +1,11 @@
+from unittest.mock import patch
+
+import numpy as np
 import torch
 
-from swarmcomm.learn import HistoryPolicy, ValueNet
+from swarmcomm.env import make_env
+from swarmcomm.learn import HistoryNet, HistoryPolicy, ValueNet
+from swarmcomm.learn.policy import EpisodeActor
 
 
 def test_policy_is_equivariant_under_permuting_robots():
@@ -20,3 +25,37 @@ def test_parameter_count_does_not_depend_on_swarm_size():
         assert policy.mean_action(torch.zeros(n, 2, 43)).shape == (n, 2)
     # 43 -> 128 -> 16 shared; 2 x 16 -> 64 -> 2; log-std 2
     assert count == (43 * 128 + 128) + (128 * 16 + 16) + (32 * 64 + 64) + (64 * 2 + 2) + 2
+
+
+def test_the_episode_actor_acts_exactly_as_the_policy_on_every_steps_windows():
+    """Collection acts with `EpisodeActor` (older pairs' embeddings kept from earlier steps);
+    training recomputes the log-probabilities with the policy: the two must agree bit for bit,
+    as they do on a CPU (sigmoid form) and with input standardization."""
+    for standardize in (False, True):
+        env = make_env("edge", "2d", history=3, n_envs=2, episode_steps=6)
+        torch.manual_seed(0)
+        policy = HistoryPolicy(3, env.pair_dim)
+        if standardize:
+            policy.net.set_input_statistics(
+                torch.rand(env.pair_dim), torch.rand(env.pair_dim) + 0.5, clip=2.0
+            )
+        actor = EpisodeActor(policy.net)
+        obs, rng = env.reset(), np.random.default_rng(0)
+        for _ in range(6):
+            windows = torch.from_numpy(obs)
+            with torch.no_grad():
+                expected = policy.mean_action(windows)
+            assert torch.equal(actor.mean_action(windows), expected)
+            obs, *_ = env.step(rng.uniform(-1, 1, (2, env.n_agents, 2)).astype(np.float32))
+
+
+def test_trajectories_in_pieces_without_autograd_equal_one_piece():
+    """Without autograd `forward_trajectories` goes through the steps in cache-sized pieces;
+    the outputs are those of the whole trajectories at once, exactly."""
+    torch.manual_seed(0)
+    net = HistoryNet(history=3, pair_dim=43, out_dim=2)
+    pairs = torch.randn(50, 30, 43)
+    whole = net.forward_trajectories(pairs).detach()  # with autograd: one piece
+    for samples in (30, 100, 450, 10**9):  # one step, several steps, an uneven last piece
+        with patch("swarmcomm.learn.policy.PIECE_SAMPLES", samples), torch.no_grad():
+            assert torch.equal(net.forward_trajectories(pairs), whole)

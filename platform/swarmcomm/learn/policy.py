@@ -18,18 +18,45 @@ there; on a GPU as they are, which launches fewer kernels.
 """
 
 import math
+from collections.abc import Callable
+from typing import NamedTuple
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
-from swarmcomm.learn.sigmoid_form import affine, tanh_layer, to_tanh
+from swarmcomm.learn.sigmoid_form import affine, folded, tanh_layer, to_tanh
 
 SIGMOID_FORM_ON_CPU = True
 """Evaluate the tanh layers in sigmoid form on the CPU (the same function, faster there)."""
 
 
+PIECE_SAMPLES = 4096
+"""Samples per piece of a forward pass over whole trajectories without autograd."""
+
+
 def _sigmoid_form(x: torch.Tensor) -> bool:
     return SIGMOID_FORM_ON_CPU and x.is_cpu
+
+
+class Stage(NamedTuple):
+    """One affine map ``x W^T + b`` and the activation after it (None: none)."""
+
+    weight: torch.Tensor
+    bias: torch.Tensor
+    activation: Callable[[torch.Tensor], torch.Tensor] | None
+
+
+def run_stages(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
+    for weight, bias, activation in stages:
+        x = F.linear(x, weight, bias)
+        if activation is not None:
+            x = activation(x)
+    return x
+
+
+def _plain(layer: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
+    return layer.weight, layer.bias
 
 
 class HistoryNet(nn.Module):
@@ -79,26 +106,47 @@ class HistoryNet(nn.Module):
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
         embedded = self._embed(pairs)
-        return to_tanh(embedded) if _sigmoid_form(embedded) else embedded
+        return to_tanh(embedded) if self.in_sigmoid_form() else embedded
+
+    def in_sigmoid_form(self) -> bool:
+        """Whether the forward passes evaluate the tanh layers in sigmoid form (on the CPU)."""
+        return SIGMOID_FORM_ON_CPU and self.head[0].weight.is_cpu
+
+    def encoder_stages(self) -> list[Stage]:
+        """The shared pair layers as the forward passes evaluate them: on the CPU in sigmoid
+        form, giving ``(1 + embedding) / 2`` (faster there), elsewhere the tanh layers
+        themselves (fewer kernels on a GPU)."""
+        first, second = self.pair_encoder[0], self.pair_encoder[2]
+        if not self.in_sigmoid_form():
+            return [Stage(*_plain(first), torch.tanh), Stage(*_plain(second), torch.tanh)]
+        return [
+            Stage(*folded(first, from_sigmoid=False, scale=2.0), torch.sigmoid),
+            Stage(*folded(second, from_sigmoid=True, scale=2.0), torch.sigmoid),
+        ]
+
+    def head_stages(self) -> list[Stage]:
+        """The head's layers on `encoder_stages`' embeddings, evaluated alike."""
+        hidden, out = self.head[0], self.head[2]
+        if not self.in_sigmoid_form():
+            return [Stage(*_plain(hidden), torch.tanh), Stage(*_plain(out), None)]
+        return [
+            Stage(*folded(hidden, from_sigmoid=True, scale=2.0), torch.sigmoid),
+            Stage(*folded(out, from_sigmoid=True), None),
+        ]
+
+    def standardize(self, pairs: torch.Tensor) -> torch.Tensor:
+        """The input standardization (obs_norm); raw inputs, at no cost, without it."""
+        if not self.standardizing:
+            return pairs
+        return ((pairs - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
 
     def _embed(self, pairs: torch.Tensor) -> torch.Tensor:
-        """`encode` as `_head` reads it: on the CPU in sigmoid form, ``(1 + embedding) / 2``
-        (faster there), elsewhere the tanh layers themselves (fewer kernels on a GPU)."""
-        if self.standardizing:  # obs_norm; else raw inputs, at no cost
-            pairs = ((pairs - self.input_mean) / self.input_std).clamp(
-                -self.input_clip, self.input_clip
-            )
-        if not _sigmoid_form(pairs):
-            return self.pair_encoder(pairs)
-        hidden = tanh_layer(pairs, self.pair_encoder[0], from_sigmoid=False)
-        return tanh_layer(hidden, self.pair_encoder[2], from_sigmoid=True)
+        """`encode` as `_head` reads it (see `encoder_stages`)."""
+        return run_stages(self.encoder_stages(), self.standardize(pairs))
 
     def _head(self, embedded: torch.Tensor) -> torch.Tensor:
         """The head on concatenated embeddings (from `_embed`) ``[..., H * E] -> [..., out]``."""
-        if not _sigmoid_form(embedded):
-            return self.head(embedded)
-        hidden = tanh_layer(embedded, self.head[0], from_sigmoid=True)
-        return affine(hidden, self.head[2], from_sigmoid=True)
+        return run_stages(self.head_stages(), embedded)
 
     def forward(self, histories: torch.Tensor) -> torch.Tensor:
         embedded = self._embed(histories)  # [..., H, E]
@@ -109,19 +157,67 @@ class HistoryNet(nn.Module):
 
         A pair enters ``history`` consecutive windows, so encoding the ``T`` pairs of a
         trajectory once (instead of ``T x history`` window entries) divides the cost of the
-        shared layers by ``history``.
+        shared layers by ``history``. Without autograd the steps go through in pieces of about
+        `PIECE_SAMPLES` samples, whose intermediate arrays stay in the CPU's caches; each
+        output is computed as in one piece.
 
         Args:
             pairs: ``[T, B, D]``, the newest pair of every step's window, from episode start.
         Returns:
             ``[T, B, out_dim]``, equal to ``forward`` on the zero-padded windows.
         """
-        steps = pairs.shape[0]
-        embedded = self._embed(pairs)  # [T, B, E]
+        steps, trajectories = pairs.shape[:2]
+        piece = steps
+        if not torch.is_grad_enabled():
+            piece = max(1, PIECE_SAMPLES // max(1, trajectories))
+        starts = range(0, steps, piece)
+        encoder = self.encoder_stages()
+        pieces = [run_stages(encoder, self.standardize(pairs[t : t + piece])) for t in starts]
+        embedded = _cat(pieces)  # [T, B, E]
+        # The padding folds the weights anew and is expanded as a whole trajectory, then cut:
+        # autograd sums the weights' gradients exactly as it always did.
         padding = self._embed(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
         padded = torch.cat([padding[: self.history - 1], embedded])  # [T + H - 1, B, E]
-        windows = [padded[k : k + steps] for k in range(self.history)]  # oldest first
-        return self._head(torch.cat(windows, dim=-1))
+        head = self.head_stages()
+        outputs = []
+        for t in starts:  # the windows of steps t.. are padded rows t.. to t.. + history - 1
+            end = min(t + piece, steps)
+            windows = [padded[t + k : end + k] for k in range(self.history)]  # oldest first
+            outputs.append(run_stages(head, torch.cat(windows, dim=-1)))
+        return _cat(outputs)
+
+
+def _cat(pieces: list[torch.Tensor]) -> torch.Tensor:
+    """Pieces of trajectories joined along the steps (one piece as it is: no copy)."""
+    return pieces[0] if len(pieces) == 1 else torch.cat(pieces)
+
+
+class EpisodeActor:
+    """A policy's action means step by step through one batch of episodes, for collection.
+
+    `HistoryNet.forward` on every step's windows re-encodes the ``history - 1`` older pairs of
+    each window, which earlier steps encoded already, and in sigmoid form folds the weights
+    again at every call. This folds them once and keeps each window's older embeddings, so a
+    step encodes only the newest pairs. The means are those of `HistoryNet.forward` (the same
+    float operations, row by row). Make one per batch of episodes: the first call takes the
+    windows of the episodes' first step, whose older pairs are zeros.
+    """
+
+    def __init__(self, net: HistoryNet) -> None:
+        self.net = net
+        with torch.no_grad():
+            self.encoder, self.head = net.encoder_stages(), net.head_stages()
+        self.embedded: torch.Tensor | None = None  # [..., H, E] the current windows
+
+    @torch.no_grad()
+    def mean_action(self, windows: torch.Tensor) -> torch.Tensor:
+        """``[..., H, D]`` this step's windows -> ``[..., out_dim]``."""
+        if self.embedded is None:
+            self.embedded = run_stages(self.encoder, self.net.standardize(windows))
+        else:
+            newest = run_stages(self.encoder, self.net.standardize(windows[..., -1, :]))
+            self.embedded = torch.cat([self.embedded[..., 1:, :], newest.unsqueeze(-2)], dim=-2)
+        return run_stages(self.head, self.embedded.flatten(start_dim=-2))
 
 
 class HistoryPolicy(nn.Module):

@@ -15,15 +15,22 @@ import torch.nn.functional as F
 from torch import nn
 
 
-def affine(x: torch.Tensor, layer: nn.Linear, from_sigmoid: bool, scale: float = 1.0):
-    """``scale * layer(y)``, where ``y`` is ``x`` itself or, with ``from_sigmoid``, the tanh
-    activations ``2 x - 1`` of the sigmoid form ``x``."""
+def folded(
+    layer: nn.Linear, from_sigmoid: bool, scale: float = 1.0
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The weight and bias of ``scale * layer(y)`` as a map of ``x``, where ``y`` is ``x`` itself
+    or, with ``from_sigmoid``, the tanh activations ``2 x - 1`` of the sigmoid form ``x``."""
     weight, bias = layer.weight, layer.bias
     if from_sigmoid:  # W (2 x - 1) + b = 2 W x + (b - W 1)
-        return F.linear(x, (2 * scale) * weight, scale * (bias - weight.sum(dim=1)))
+        return (2 * scale) * weight, scale * (bias - weight.sum(dim=1))
     if scale != 1.0:
-        weight, bias = scale * weight, scale * bias
-    return F.linear(x, weight, bias)
+        return scale * weight, scale * bias
+    return weight, bias
+
+
+def affine(x: torch.Tensor, layer: nn.Linear, from_sigmoid: bool, scale: float = 1.0):
+    """``scale * layer(y)`` (``y`` as in `folded`)."""
+    return F.linear(x, *folded(layer, from_sigmoid, scale))
 
 
 def tanh_layer(x: torch.Tensor, layer: nn.Linear, from_sigmoid: bool) -> torch.Tensor:

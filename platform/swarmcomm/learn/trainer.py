@@ -23,7 +23,13 @@ from swarmcomm.host_memory import keep_large_blocks
 from swarmcomm.learn.advantages import gae
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.devices import resolve_device, to_cpu
-from swarmcomm.learn.policy import CentralValueNet, HistoryPolicy, StandardizedValue, ValueNet
+from swarmcomm.learn.policy import (
+    CentralValueNet,
+    EpisodeActor,
+    HistoryPolicy,
+    StandardizedValue,
+    ValueNet,
+)
 from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
 from swarmcomm.tasks import metric_names
 
@@ -144,13 +150,14 @@ class Trainer:
         rewards = np.empty((steps, env.n_envs), dtype=np.float32)
         states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
         std = self.actor.log_std.detach().cpu().exp()
+        actor = EpisodeActor(self.actor.net)
         for t in range(steps):
             histories[t] = obs
             if central:
                 states[t] = env.global_state()
             with torch.no_grad():  # on a CPU actor .to() and .cpu() return their input
                 windows = torch.from_numpy(obs).to(self.rollout_device)
-                mean = self.actor.mean_action(windows).cpu()
+                mean = actor.mean_action(windows).cpu()
                 noise = torch.randn(mean.shape, generator=self.generator)
                 action = (mean + std * noise).numpy()
             actions[t] = action
