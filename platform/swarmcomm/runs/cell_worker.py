@@ -7,6 +7,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 from mlflow.tracking import MlflowClient
 
@@ -88,8 +89,13 @@ def run_cell(job: CellJob) -> str:
             client.set_terminated(job.resume_run_id, "FAILED")
     tags = {**cell_tags(job), **holder_tags()}
     holder: dict[str, str] = {}
-    return runs_train.train(
-        TrainConfig.from_dict(job.config),
+    config = TrainConfig.from_dict(job.config)
+    # A cell with a larger budget than a finished one of the same config takes that run on
+    # from its end: what training it from scratch would give, for the extra iterations only.
+    source = runs_train.shorter_run(client, job.experiment, config)
+    start = runs_train.train if source is None else partial(runs_train.continue_run, source)
+    return start(
+        config,
         job.tracking_uri,
         job.experiment,
         progress=heartbeat(lambda t: _set_tags(client, holder["run_id"], t)),

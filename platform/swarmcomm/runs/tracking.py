@@ -247,6 +247,22 @@ def git_commit() -> str:
     return out.stdout.strip() if out.returncode == 0 else "unknown"
 
 
+def copy_metric_history(
+    client: MlflowClient, source: str, target: str, through: int, skip_prefix: str | None = None
+) -> None:
+    """Log the source run's metric points of steps up to ``through`` into the target run,
+    with their steps, values and timestamps (metrics named ``skip_prefix...`` left out)."""
+    points = [
+        point
+        for name in sorted(client.get_run(source).data.metrics)
+        if not (skip_prefix and name.startswith(skip_prefix))
+        for point in client.get_metric_history(source, name)
+        if point.step <= through
+    ]
+    for start in range(0, len(points), 1000):  # MLflow takes up to 1,000 metrics per batch
+        client.log_batch(target, metrics=points[start : start + 1000])
+
+
 class RunRecorder:
     """Writes one training run: params, tags, per-iteration metrics, artifacts."""
 

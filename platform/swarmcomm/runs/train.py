@@ -3,15 +3,20 @@
 import traceback
 from collections.abc import Callable
 
+from mlflow.tracking import MlflowClient
+
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
 from swarmcomm.learn.devices import describe_device
 from swarmcomm.runs import stopping
+from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
     RunRecorder,
+    copy_metric_history,
     load_checkpoint,
     open_store,
+    search_all,
 )
 
 Progress = Callable[[int, int, dict[str, float]], None]
@@ -41,6 +46,74 @@ def train(
         on_start(recorder.run_id)
     _drive(lambda: Trainer(config), recorder, [], progress)
     return recorder.run_id
+
+
+CONTINUED_FROM_TAG = "continued_from"
+
+
+def continue_run(
+    source_run_id: str,
+    config: TrainConfig,
+    tracking_uri: str | None = None,
+    experiment: str = DEFAULT_EXPERIMENT,
+    progress: Progress | None = None,
+    tags: dict[str, str] | None = None,
+    on_start: Callable[[str], None] | None = None,
+) -> str:
+    """Train ``config`` in a new run from the final checkpoint of a finished run of the same
+    config with fewer iterations; returns the new run's id.
+
+    Training does not depend on the number of iterations, and a checkpoint holds everything
+    training needs (networks, optimizer, random states), so this trains exactly what training
+    ``config`` from scratch would (where the source was trained by code that computes the same
+    floats), at the cost of the iterations beyond the source's. The new
+    run starts with the source's per-iteration history (not its evaluations, which are the
+    shorter run's) and records the source in its ``continued_from`` tag.
+    """
+    client = open_store(tracking_uri)
+    state = load_checkpoint(client, source_run_id)
+    if "value" not in state:
+        raise ValueError(
+            f"run {source_run_id} holds its final policy only (imported from an archive): "
+            "it cannot be continued"
+        )
+    through = int(state["iteration"])
+    all_tags = {
+        "run_key": run_key(config),
+        **(tags or {}),
+        CONTINUED_FROM_TAG: source_run_id,
+        "resumed_from_iteration": str(through),
+    }
+    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), all_tags)
+    if on_start:
+        on_start(recorder.run_id)
+    copy_metric_history(client, source_run_id, recorder.run_id, through, skip_prefix="eval_")
+
+    def restored() -> Trainer:
+        trainer = Trainer(config)
+        trainer.load_state_dict(state)
+        return trainer
+
+    _drive(restored, recorder, list(state.get("curve", [])), progress, logged_through=through)
+    return recorder.run_id
+
+
+def shorter_run(client: MlflowClient, experiment: str, config: TrainConfig) -> str | None:
+    """The finished run in ``experiment`` that `continue_run` can take ``config`` on from: the
+    one of the same config with the most iterations below ``config``'s that holds its whole
+    training state (a run imported from an archive holds its policy only). None if there is
+    none."""
+    exp = client.get_experiment_by_name(experiment)
+    if exp is None:
+        return None
+    candidates = []
+    for run in search_all(client, [exp.experiment_id], "attributes.status = 'FINISHED'"):
+        iterations = int(run.data.params.get("iterations", "0") or 0)
+        if not 0 < iterations < config.iterations or IMPORTED_FROM_TAG in run.data.tags:
+            continue
+        if run.data.tags.get("run_key") == run_key(config.with_overrides(iterations=iterations)):
+            candidates.append((iterations, run.info.start_time, run.info.run_id))
+    return max(candidates)[2] if candidates else None
 
 
 def resume(
