@@ -39,13 +39,23 @@ def train(
     on_start: Callable[[str], None] | None = None,
 ) -> str:
     """Train from scratch; returns the MLflow run id (also given to ``on_start`` at once)."""
-    client = open_store(tracking_uri)
-    all_tags = {"run_key": run_key(config), **(tags or {})}
+    recorder = _start_run(open_store(tracking_uri), config, experiment, tags or {}, on_start)
+    _drive(lambda: Trainer(config), recorder, [], progress)
+    return recorder.run_id
+
+
+def _start_run(
+    client: MlflowClient,
+    config: TrainConfig,
+    experiment: str,
+    tags: dict[str, str],
+    on_start: Callable[[str], None] | None,
+) -> RunRecorder:
+    all_tags = {"run_key": run_key(config), **tags}
     recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), all_tags)
     if on_start:
         on_start(recorder.run_id)
-    _drive(lambda: Trainer(config), recorder, [], progress)
-    return recorder.run_id
+    return recorder
 
 
 CONTINUED_FROM_TAG = "continued_from"
@@ -66,9 +76,9 @@ def continue_run(
     Training does not depend on the number of iterations, and a checkpoint holds everything
     training needs (networks, optimizer, random states), so this trains exactly what training
     ``config`` from scratch would (where the source was trained by code that computes the same
-    floats), at the cost of the iterations beyond the source's. The new
-    run starts with the source's per-iteration history (not its evaluations, which are the
-    shorter run's) and records the source in its ``continued_from`` tag.
+    floats), at the cost of the iterations beyond the source's. The new run starts with the
+    source's per-iteration history (not its evaluations, which are the shorter run's) and
+    records the source in its ``continued_from`` tag.
     """
     client = open_store(tracking_uri)
     state = load_checkpoint(client, source_run_id)
@@ -78,15 +88,8 @@ def continue_run(
             "it cannot be continued"
         )
     through = int(state["iteration"])
-    all_tags = {
-        "run_key": run_key(config),
-        **(tags or {}),
-        CONTINUED_FROM_TAG: source_run_id,
-        "resumed_from_iteration": str(through),
-    }
-    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), all_tags)
-    if on_start:
-        on_start(recorder.run_id)
+    origin = {CONTINUED_FROM_TAG: source_run_id, "resumed_from_iteration": str(through)}
+    recorder = _start_run(client, config, experiment, {**(tags or {}), **origin}, on_start)
     copy_metric_history(client, source_run_id, recorder.run_id, through, skip_prefix="eval_")
 
     def restored() -> Trainer:
