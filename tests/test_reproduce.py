@@ -316,6 +316,36 @@ def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
     ]
 
 
+def test_a_supplement_that_trains_a_panel_longer_gets_that_panels_claims_under_its_name():
+    """``edge-obs-long`` is the edge-obs panel at 400 iterations: the paper's edge-obs claims are
+    checked on its runs alone (not on the grid's edge-obs runs beside them)."""
+    from swarmcomm.reproduce import supplement_claims
+
+    best, close, far = (
+        [6300.0, 6400.0, 6350.0, 6250.0],
+        [6000.0, 6100.0, 6050.0, 5950.0],
+        [
+            3000.0,
+            3100.0,
+            2900.0,
+            3050.0,
+        ],
+    )
+    long = {("edge-obs-long", v): far for v in ("d", "b", "sensor")}
+    long |= {("edge-obs-long", "2d"): best, ("edge-obs-long", "1d"): close}
+    grid = {("edge-obs", v): far for v in ("2d", "1d", "d", "b", "sensor")}  # 1d is 2d there
+    finals = finals_of({**long, **grid}, 0.3)
+    finals["edges"] = finals["return_mean"].assign(value=5.0)
+    claims = {
+        (c.panel, c.statement): c.verdict for c in supplement_claims(finals, ("edge-obs-long",))
+    }
+    assert claims == {
+        ("edge-obs-long", "every protocol forms some edges"): "supported",
+        ("edge-obs-long", "2d is the best protocol"): "supported",
+        ("edge-obs-long", "1d is close to 2d"): "supported",
+    }
+
+
 OTHER_PAPER = """
 from swarmcomm.analysis import check_supplement_claims
 from swarmcomm.analysis.claims import Claim

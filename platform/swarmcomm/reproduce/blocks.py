@@ -2,6 +2,8 @@
 supplement's table and claims; an ablation's table and its task's reference controllers."""
 
 import time
+from collections.abc import Callable
+from dataclasses import replace
 
 import pandas as pd
 
@@ -111,17 +113,35 @@ def supplement_claims(
     finals: dict[str, pd.DataFrame], parts: tuple[str, ...], spec: ReportSpec = PAPER
 ) -> list[Claim]:
     """The specification's claims about those of ``parts`` that are its panels (a supplement
-    that includes, e.g., ``link-obs`` at other settings), and its other claims (2dsp vs 1d / 2d)
-    for the other parts."""
+    that includes, e.g., ``link-obs`` at other settings) or train one of its panels at other
+    settings (``edge-obs-long``: the panel's claims, under the part's name), and its other
+    claims (2dsp vs 1d / 2d) for the rest."""
     grid = [c for c in spec.claims(lambda metric: finals.get(metric)) if c.panel in parts]
-    panels = {c.panel for c in grid}
-    others = [
+    claims, covered = list(grid), {c.panel for c in grid}
+    for part, panel in spec.panels_at_other_settings:
+        if part in parts and part not in covered:
+            as_panel = [c for c in spec.claims(_renamed(finals, part, panel)) if c.panel == panel]
+            claims += [replace(claim, panel=part) for claim in as_panel]
+            covered.add(part)
+    claims += [
         claim
         for part in parts
-        if part not in panels
+        if part not in covered
         for claim in spec.other_claims(finals["return_mean"], part)
     ]
-    return grid + others
+    return claims
+
+
+def _renamed(finals: dict[str, pd.DataFrame], part: str, panel: str) -> Callable:
+    """``metric -> final values`` of ``part``'s runs only, labelled as ``panel``'s."""
+
+    def finals_of(metric: str) -> pd.DataFrame | None:
+        frame = finals.get(metric)
+        if frame is None:
+            return None
+        return frame[frame.part == part].assign(part=panel)
+
+    return finals_of
 
 
 def ablation_block(

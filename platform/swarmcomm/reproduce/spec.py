@@ -22,6 +22,8 @@ class ReportSpec:
         size_cells: ``(part, variant)`` whose final policies are run on other swarm sizes.
         claims: the claims checked on the grid's final values.
         other_claims: claims for a part that is none of the grid's panels (a supplement).
+        panels_at_other_settings: a supplement's part -> the grid's panel it trains at other
+            settings (e.g. longer): that panel's claims are checked on it too.
         eval_seed: placements of every evaluation episode.
         ablation_episodes: each ablation run's mean actions on at least this many placements.
         template: the report's text before its first generation.
@@ -31,6 +33,7 @@ class ReportSpec:
     size_cells: tuple[tuple[str, str], ...]
     claims: Callable[[Finals], list[Claim]]
     other_claims: Callable[[pd.DataFrame, str], list[Claim]]
+    panels_at_other_settings: tuple[tuple[str, str], ...] = ()
     eval_seed: int = 12345
     ablation_episodes: int = 20
     template: str = "# Reproduction\n"
@@ -41,6 +44,7 @@ PAPER = ReportSpec(
     size_cells=(("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")),
     claims=paper_claims,
     other_claims=check_supplement_claims,
+    panels_at_other_settings=(("edge-obs-long", "edge-obs"),),
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"
