@@ -4,6 +4,7 @@ worker processes and a real sqlite store."""
 import torch
 
 from helpers import client_for
+from swarmcomm.cli import main
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep, unique_cells
@@ -26,7 +27,9 @@ def history(client, run_id: str, metric: str) -> list[tuple[int, float]]:
     return sorted((m.step, m.value) for m in client.get_metric_history(run_id, metric))
 
 
-def test_a_longer_budget_continues_a_finished_run_to_what_training_from_scratch_gives(store):
+def test_a_longer_budget_continues_a_finished_run_to_what_training_from_scratch_gives(
+    store, capsys
+):
     (store / "experiments" / "short.toml").write_text(SHORT)
     (store / "experiments" / "long.toml").write_text(SHORT.replace("= 2\n[grid]", "= 4\n[grid]"))
     (short_cell,) = unique_cells(load_sweep("short"))
@@ -34,7 +37,8 @@ def test_a_longer_budget_continues_a_finished_run_to_what_training_from_scratch_
     executor = LocalExecutor(1)
     try:
         run_sweep(load_sweep("short"), executor)
-        run_sweep(load_sweep("long"), executor)
+        capsys.readouterr()
+        assert main(["sweep", "long", "--workers", "1"]) == 0
     finally:
         executor.shutdown()
     client = client_for(store)
@@ -45,6 +49,8 @@ def test_a_longer_budget_continues_a_finished_run_to_what_training_from_scratch_
     assert long.data.tags[runs_train.CONTINUED_FROM_TAG] == short.info.run_id
     assert long.data.tags["resumed_from_iteration"] == "2"
     assert int(long.data.params["iterations"]) == 4
+    said = f"long/default seed 0 continued from iteration 2 of run {short.info.run_id}"
+    assert said in capsys.readouterr().out
 
     scratch = runs_train.train(long_cell.config, experiment="from-scratch")
     for metric in ("return_mean", "kl", "value_loss", "env_steps"):

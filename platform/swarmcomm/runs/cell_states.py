@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
+from swarmcomm.learn import TrainConfig
 from swarmcomm.runs.liveness import holder_alive, holder_name
-from swarmcomm.runs.registry import Cell
+from swarmcomm.runs.registry import Cell, run_key
 from swarmcomm.runs.stopping import STOPPED_BY_TAG
 from swarmcomm.runs.tracking import experiment_id, search_all
 
@@ -72,3 +73,20 @@ def _state(runs: list[Run], now: float) -> CellState:
         imported_from=run.data.tags.get(IMPORTED_FROM_TAG),
         worker=holder_name(run.data.tags) if status == "running" else None,
     )
+
+
+def shorter_run(client: MlflowClient, experiment: str, config: TrainConfig) -> Run | None:
+    """The finished run a cell of ``config`` can continue (`swarmcomm.runs.train.continue_run`):
+    of the same config but for fewer iterations, the one with the most, holding its whole
+    training state (a run imported from an archive holds its policy only). None if none."""
+    exp = client.get_experiment_by_name(experiment)
+    if exp is None:
+        return None
+    candidates = []
+    for run in search_all(client, [exp.experiment_id], "attributes.status = 'FINISHED'"):
+        iterations = int(run.data.params.get("iterations", "0") or 0)
+        if not 0 < iterations < config.iterations or IMPORTED_FROM_TAG in run.data.tags:
+            continue
+        if run.data.tags.get("run_key") == run_key(config.with_overrides(iterations=iterations)):
+            candidates.append((iterations, run.info.start_time, run))
+    return max(candidates, key=lambda c: c[:2])[2] if candidates else None

@@ -35,6 +35,7 @@ class CellJob:
     attempt: int
     imports: tuple[str, ...] = ()  # the sweep's modules to import first (`Sweep.imports`)
     import_paths: tuple[str, ...] = ()
+    continue_from: str | None = None  # a finished shorter run to continue (`shorter_run`)
 
 
 def cell_tags(job: CellJob) -> dict[str, str]:
@@ -89,13 +90,11 @@ def run_cell(job: CellJob) -> str:
             client.set_terminated(job.resume_run_id, "FAILED")
     tags = {**cell_tags(job), **holder_tags()}
     holder: dict[str, str] = {}
-    config = TrainConfig.from_dict(job.config)
-    # A cell with a larger budget than a finished one of the same config takes that run on
-    # from its end: what training it from scratch would give, for the extra iterations only.
-    source = runs_train.shorter_run(client, job.experiment, config)
-    start = runs_train.train if source is None else partial(runs_train.continue_run, source)
+    start = runs_train.train
+    if job.continue_from:
+        start = partial(runs_train.continue_run, job.continue_from)
     return start(
-        config,
+        TrainConfig.from_dict(job.config),
         job.tracking_uri,
         job.experiment,
         progress=heartbeat(lambda t: _set_tags(client, holder["run_id"], t)),

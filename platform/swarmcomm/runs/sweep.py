@@ -35,6 +35,7 @@ from swarmcomm.runs.cell_states import (
     SWEEP_EXPERIMENT,
     CellState,
     cell_states,
+    shorter_run,
 )
 from swarmcomm.runs.cell_worker import CellJob, cell_tags, run_cell
 from swarmcomm.runs.claims import Claim, Claims
@@ -237,6 +238,9 @@ class _Driver:
     def _start(self, cell: Cell, state: CellState) -> str:
         attempt = {"pending": 1, "stopped": state.attempts}.get(state.status, state.attempts + 1)
         resumable = state.status != "pending" and not state.never_started
+        # A cell of a larger budget than a finished one of the same config takes that run on
+        # from its end: what training it from scratch would give, for the extra iterations.
+        source = None if resumable else shorter_run(self.client, self.experiment, cell.config)
         job = CellJob(
             cell.config.to_dict(),
             cell.key,
@@ -249,11 +253,15 @@ class _Driver:
             attempt,
             self.sweep.imports,
             self.sweep.import_paths,
+            source.info.run_id if source else None,
         )
         self.jobs[cell.key] = job
         self.futures[cell.key] = self.executor.submit(run_cell, job)
         self.started_at[cell.key] = time.time()
         how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
+        if source:
+            through = source.data.params["iterations"]
+            how = f"continued from iteration {through} of run {source.info.run_id}"
         return f"{_cell_name(cell)} {how}"
 
     def _held_elsewhere(

@@ -8,7 +8,6 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
 from swarmcomm.learn.devices import describe_device
 from swarmcomm.runs import stopping
-from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
@@ -16,7 +15,6 @@ from swarmcomm.runs.tracking import (
     copy_metric_history,
     load_checkpoint,
     open_store,
-    search_all,
 )
 
 Progress = Callable[[int, int, dict[str, float]], None]
@@ -99,24 +97,6 @@ def continue_run(
 
     _drive(restored, recorder, list(state.get("curve", [])), progress, logged_through=through)
     return recorder.run_id
-
-
-def shorter_run(client: MlflowClient, experiment: str, config: TrainConfig) -> str | None:
-    """The finished run in ``experiment`` that `continue_run` can take ``config`` on from: the
-    one of the same config with the most iterations below ``config``'s that holds its whole
-    training state (a run imported from an archive holds its policy only). None if there is
-    none."""
-    exp = client.get_experiment_by_name(experiment)
-    if exp is None:
-        return None
-    candidates = []
-    for run in search_all(client, [exp.experiment_id], "attributes.status = 'FINISHED'"):
-        iterations = int(run.data.params.get("iterations", "0") or 0)
-        if not 0 < iterations < config.iterations or IMPORTED_FROM_TAG in run.data.tags:
-            continue
-        if run.data.tags.get("run_key") == run_key(config.with_overrides(iterations=iterations)):
-            candidates.append((iterations, run.info.start_time, run.info.run_id))
-    return max(candidates)[2] if candidates else None
 
 
 def resume(
