@@ -199,8 +199,8 @@ class EpisodeActor:
     each window, which earlier steps encoded already, and in sigmoid form folds the weights
     again at every call. This folds them once and keeps each window's older embeddings, so a
     step encodes only the newest pairs. The means are those of `HistoryNet.forward` (the same
-    float operations, row by row). Make one per batch of episodes: the first call takes the
-    windows of the episodes' first step, whose older pairs are zeros.
+    float operations, row by row). Make one per batch of episodes and call it at every step, in
+    order: the first call encodes whole windows, each later one only the newest pairs.
     """
 
     def __init__(self, net: HistoryNet) -> None:
