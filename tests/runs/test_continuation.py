@@ -6,6 +6,7 @@ import torch
 from helpers import client_for
 from swarmcomm.cli import main
 from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep, unique_cells
 from swarmcomm.runs.sweep import run_sweep
@@ -46,11 +47,13 @@ def test_a_longer_budget_continues_a_finished_run_to_what_training_from_scratch_
     by_key = {r.data.tags.get("run_key"): r for r in runs if r.data.tags.get("kind") == "cell"}
     short, long = by_key[short_cell.key], by_key[long_cell.key]
     assert long.info.status == "FINISHED"
-    assert long.data.tags[runs_train.CONTINUED_FROM_TAG] == short.info.run_id
+    assert long.data.tags[CONTINUED_FROM_TAG] == short.info.run_id
     assert long.data.tags["resumed_from_iteration"] == "2"
     assert int(long.data.params["iterations"]) == 4
     said = f"long/default seed 0 continued from iteration 2 of run {short.info.run_id}"
     assert said in capsys.readouterr().out
+    assert main(["status", "long"]) == 0
+    assert f"{long.info.run_id}  (continued from {short.info.run_id})" in capsys.readouterr().out
 
     scratch = runs_train.train(long_cell.config, experiment="from-scratch")
     for metric in ("return_mean", "kl", "value_loss", "env_steps"):

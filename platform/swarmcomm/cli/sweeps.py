@@ -99,6 +99,8 @@ def run_status(args: argparse.Namespace) -> int:
         st = states[cell.key]
         ret = "" if st.latest_return is None else f"{st.latest_return:10.1f}"
         origin = f"  (imported from {st.imported_from})" if st.imported_from else ""
+        if st.continued_from:
+            origin = f"  (continued from {st.continued_from})"
         print(
             f"{cell.sweep:14s} {cell.variant:10s} {cell.seed:4d}  {st.status:9s} "
             f"{st.iterations:5d} {ret:>10s}  {st.run_id or ''}{origin}"

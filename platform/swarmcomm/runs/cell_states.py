@@ -16,6 +16,7 @@ from swarmcomm.runs.tracking import experiment_id, search_all
 SWEEP_EXPERIMENT = "sweeps"
 REASON_TAG = "failure_reason"
 IMPORTED_FROM_TAG = "imported_from"  # set on a run recreated from an archive (`runs.archive`)
+CONTINUED_FROM_TAG = "continued_from"  # the shorter run a run continued (`shorter_run`)
 NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
 
 
@@ -31,6 +32,7 @@ class CellState:
     reason: str | None = None  # why its run failed, when it did
     never_started: bool = False  # its latest run only records a failure before training
     imported_from: str | None = None  # the archive its run was imported from, if it was
+    continued_from: str | None = None  # the shorter run its run continued, if it did
     worker: str | None = None  # "HOST pid PID" of the process training it, while running
 
 
@@ -71,6 +73,7 @@ def _state(runs: list[Run], now: float) -> CellState:
         reason=run.data.tags.get(REASON_TAG) if status != "finished" else None,
         never_started=run.data.tags.get(NEVER_STARTED_TAG) == "true",
         imported_from=run.data.tags.get(IMPORTED_FROM_TAG),
+        continued_from=run.data.tags.get(CONTINUED_FROM_TAG),
         worker=holder_name(run.data.tags) if status == "running" else None,
     )
 

@@ -8,6 +8,7 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
 from swarmcomm.learn.devices import describe_device
 from swarmcomm.runs import stopping
+from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
@@ -54,9 +55,6 @@ def _start_run(
     if on_start:
         on_start(recorder.run_id)
     return recorder
-
-
-CONTINUED_FROM_TAG = "continued_from"
 
 
 def continue_run(
