@@ -6,7 +6,13 @@ from pathlib import Path
 import pytest
 
 from swarmcomm.learn import BUDGETS
-from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep, unique_cells
+from swarmcomm.runs.registry import (
+    ExperimentError,
+    list_sweeps,
+    load_sweep,
+    run_key,
+    unique_cells,
+)
 
 
 def test_the_named_sweeps_exist():
@@ -140,3 +146,12 @@ def test_the_run_keys_of_every_experiment_file_are_pinned():
         for budget_name in (None, *BUDGETS)
     }
     assert expanded == pinned
+
+
+def test_edge_obs_long_continues_the_paper_grids_edge_obs_cells():
+    """Each edge-obs-long cell is a grid cell but for its iterations, so a sweep continues the
+    grid's finished run instead of training 400 iterations from scratch."""
+    grid = {c.key for c in load_sweep("paper", budget_name="paper").cells if c.sweep == "edge-obs"}
+    long = load_sweep("edge-obs-long").cells
+    assert {c.config.iterations for c in long} == {400}
+    assert {run_key(c.config.with_overrides(iterations=200)) for c in long} == grid
