@@ -4,17 +4,29 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 from mlflow.tracking import MlflowClient
 
 from helpers import client_for
+from swarmcomm.runs import stopping
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep, unique_cells
-from swarmcomm.runs.sweep import run_sweep, schedule
+from swarmcomm.runs.sweep import (
+    MAX_POLL_S,
+    POLL_COST_SHARE,
+    POLL_S,
+    _Driver,
+    poll_interval,
+    run_sweep,
+    schedule,
+)
 
 SMOKE_FAST = """
 description = "two tiny cells"
@@ -340,3 +352,25 @@ def test_a_cell_stopped_before_its_first_checkpoint_restarts_with_a_clear_record
     assert old.info.status == "FAILED"
     assert "before its first checkpoint" in old.data.tags["failure_reason"]
     assert finished_per_key(client) == Counter({cell.key: 1})  # trained once, in a new run
+
+
+def test_an_idle_launcher_polls_a_large_store_rarely_and_a_small_one_often():
+    assert poll_interval(0.01, staked=[]) == POLL_S  # a small store: as before
+    assert poll_interval(0.3, staked=[]) == pytest.approx(0.3 / POLL_COST_SHARE)  # ~12 s
+    assert poll_interval(5.0, staked=[]) == MAX_POLL_S
+    assert poll_interval(0.3, staked=["key"]) == POLL_S  # a claim awaits its second read
+
+
+def test_a_waiting_launcher_wakes_when_its_worker_ends_a_cell_or_a_signal_asks_to_stop():
+    with ThreadPoolExecutor(1) as pool:
+        driver = SimpleNamespace(futures={"cell": pool.submit(time.sleep, 0.5)})
+        began = time.monotonic()
+        _Driver.wait(driver, 60.0)
+        assert time.monotonic() - began < 5.0
+    with stopping.handling():
+        driver = SimpleNamespace(futures={})
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        began = time.monotonic()
+        _Driver.wait(driver, 60.0)
+        assert time.monotonic() - began < 5.0
+        assert stopping.requested() == signal.SIGTERM

@@ -44,7 +44,10 @@ from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
 from swarmcomm.runs.tracking import experiment_id, open_store
 
-POLL_S = 2.0
+POLL_S = 2.0  # the shortest wait between two polls of the store
+MAX_POLL_S = 30.0  # the longest, far under the claims' and runs' `liveness.STALE_AFTER_S`
+POLL_COST_SHARE = 0.025  # at most this share of a core on polling an idle sweep
+WAKE_S = 0.2  # how often a waiting launcher looks at its workers and for a stop signal
 STOP_GRACE_S = 30.0  # how long a stopping launcher waits for its workers to stop their cells
 RESUMABLE = ("pending", "stopped", "failed", "dead")  # the states a launcher may train
 
@@ -81,8 +84,11 @@ def run_sweep(
     driver = _Driver(sweep, executor, client, experiment, retries, parent)
     try:
         with stopping.handling(at_second=driver.stop_now):
-            while not driver.step(report):
-                time.sleep(POLL_S)
+            while True:
+                began = time.perf_counter()
+                if driver.step(report):
+                    break
+                driver.wait(poll_interval(time.perf_counter() - began, driver.claims.staked()))
     finally:
         driver.claims.release_all()
     final = Counter(
@@ -91,6 +97,15 @@ def run_sweep(
     )
     client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
     return final
+
+
+def poll_interval(step_s: float, staked: list[str]) -> float:
+    """Seconds until the next poll: `POLL_S` while a claim awaits its second read; otherwise long
+    enough that a poll of a large store (reading every cell's runs: 0.3 s for a few hundred)
+    costs at most `POLL_COST_SHARE` of a core, and at most `MAX_POLL_S`."""
+    if staked:
+        return POLL_S
+    return min(MAX_POLL_S, max(POLL_S, step_s / POLL_COST_SHARE))
 
 
 class _Driver:
@@ -150,6 +165,15 @@ class _Driver:
             and not waiting
             and all(states[c.key].status == "finished" or c.key in self.gave_up for c in self.cells)
         )
+
+    def wait(self, seconds: float) -> None:
+        """Wait ``seconds`` for the next poll, or less: until one of our workers ends its cell or
+        a signal asks to stop, so neither waits for a long poll interval."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not stopping.requested():
+            if any(future.done() for future in self.futures.values()):
+                return
+            time.sleep(WAKE_S)
 
     def stop(self, signum: int, report: Callable[[SweepReport], None] | None) -> None:
         """A signal asked us to stop: our workers stop their cells at their last checkpoint, the
