@@ -393,3 +393,23 @@ def test_another_papers_report_is_a_specification_run_by_the_same_pipeline(
     capsys.readouterr()
     assert main(["reproduce", "--spec", "other_paper:NOPE", "--no-train"]) == 2
     assert "--spec 'other_paper:NOPE' cannot be loaded" in capsys.readouterr().err
+
+
+def test_training_time_counts_iterations_not_the_pauses_between_sittings(store):
+    from swarmcomm.reproduce.blocks import training_seconds
+    from swarmcomm.runs.tracking import open_store
+
+    client = open_store()
+    experiment = client.create_experiment("sweeps")
+    day = 86_400_000  # ms
+    resumed = client.create_run(experiment, start_time=0)  # stopped overnight, then resumed
+    for step in (1, 2, 2, 3):  # the resumed sitting logs its first iteration again
+        client.log_metric(resumed.info.run_id, "time_collect_s", 1.0, step=step)
+        client.log_metric(resumed.info.run_id, "time_update_s", 2.0, step=step)
+    client.set_terminated(resumed.info.run_id, end_time=day)
+    other = client.create_run(experiment, start_time=0)
+    client.log_metric(other.info.run_id, "time_update_s", 0.5, step=1)
+    client.log_metric(other.info.run_id, "return_mean", 100.0, step=1)
+    client.set_terminated(other.info.run_id, end_time=10)
+
+    assert training_seconds(client, [resumed.info.run_id, other.info.run_id]) == 3 * 3.0 + 0.5

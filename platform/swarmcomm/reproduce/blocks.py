@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import pandas as pd
+from mlflow import MlflowClient
 
 from swarmcomm.analysis import final_values, metric_histories
 from swarmcomm.analysis.claims import Claim
@@ -187,17 +188,25 @@ def bounds_block(ctx: Context, config: TrainConfig) -> str:
     )
 
 
+ITERATION_TIMES = ("time_collect_s", "time_update_s")
+"""The metrics that time an iteration (`swarmcomm.learn.trainer`), in seconds."""
+
+
+def training_seconds(client: MlflowClient, run_ids: list[str]) -> float:
+    """Seconds the runs spent in their iterations: robust to runs stopped and resumed across
+    sittings (their start-to-end span includes the pause) and to continued runs (their copied
+    history keeps the shorter run's times). NaN without runs."""
+    if not run_ids:
+        return float("nan")
+    histories = metric_histories(client, run_ids, ITERATION_TIMES)
+    return float(histories["value"].sum())
+
+
 def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
-    """Budget, seeds, cells and the measured wall time of the sweep."""
+    """Budget, seeds, cells and the training time of the sweep's finished runs."""
     config, options = sweep.cells[0].config, ctx.options
     finished = runs[runs.status == "FINISHED"].drop_duplicates("key")
-    starts, ends = [], []
-    for run_id in finished["run_id"]:
-        info = ctx.client.get_run(run_id).info
-        starts.append(info.start_time / 1000)
-        ends.append((info.end_time or info.start_time) / 1000)
-    wall = max(ends) - min(starts) if starts else float("nan")
-    compute = sum(e - s for s, e in zip(starts, ends, strict=True)) if starts else float("nan")
+    compute = training_seconds(ctx.client, list(finished["run_id"]))
     episodes = config.iterations * config.episodes_per_iter
     return "\n".join(
         [
@@ -207,8 +216,8 @@ def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
             f"robot-steps per run",
             f"- seeds per variant: {options.seeds}; finished runs: "
             f"{len(finished)} of {len(unique_cells(sweep))}",
-            f"- sweep wall time (first start to last end): {duration(wall)}; "
-            f"training time summed over runs: {duration(compute)}",
+            f"- training time summed over runs (their iterations' collection and update): "
+            f"{duration(compute)}, {duration(compute / max(len(finished), 1))} per run",
             f"- final value of a run: its mean return over the last 10 iterations; swarm sizes: "
             f"{options.episodes} episodes per size, evaluation seed {ctx.spec.eval_seed}",
             f"- written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
