@@ -16,7 +16,14 @@ from mlflow.tracking import MlflowClient
 from helpers import client_for, tracking_server
 from swarmcomm.cli import main
 from swarmcomm.learn import load_policy
-from swarmcomm.runs.archive import FORMAT, RUNS, SWEEPS, archive_sweeps, import_archive
+from swarmcomm.runs.archive import (
+    FORMAT,
+    RUNS,
+    SWEEPS,
+    archive_sweeps,
+    import_archive,
+    read_run_file,
+)
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.invocations import recorded_invocations
 from swarmcomm.runs.registry import load_sweep, unique_cells
@@ -167,6 +174,53 @@ def test_an_archive_grows_by_adding_files_and_never_rewrites_one(filled_store, a
     for path, stamp in stamps.items():
         if path != files[1]:
             assert path.stat().st_mtime_ns == stamp
+
+
+def test_an_evaluation_after_archiving_is_added_to_the_run_file_and_to_earlier_imports(
+    archived, store, tmp_path, capsys
+):
+    """A run evaluated on other swarm sizes after its file was written (as `platform reproduce`
+    does) gets the evaluation added to its file, the rest of the file as it was; a store that
+    imported the file before gets it by importing again, and a third import changes nothing."""
+    out = tmp_path / "grown"
+    shutil.copytree(archived, out)
+    client = client_for(store)
+    import_archive(client, archived)
+    run = next(iter(cell_runs(client).values()))
+    key = run.data.tags["run_key"]
+    path = out / RUNS / f"{key}.zip"
+    before = read_run_file(path)
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p != path}
+    assert main(["evaluate", run.info.run_id, "--agents", "3", "--episodes", "1"]) == 0
+
+    evaluation = {n for n in client.get_run(run.info.run_id).data.metrics if n.startswith("eval_")}
+    assert evaluation and all(n.endswith("_n3") for n in evaluation)
+
+    lines = []
+    report = archive_sweeps(client, ["smoke"], out, log=lines.append)
+    assert (report.written, report.extended) == ([], [f"{RUNS}/{path.name}"])
+    added = f"added {len(evaluation)} metrics, 1 artifact"
+    assert lines == [f"  ^ {RUNS}/{path.name}  {run.info.run_name} ({added})"]
+    after = read_run_file(path)
+    assert set(after.metrics) - set(before.metrics) == evaluation
+    assert {name: after.metrics[name] for name in before.metrics} == before.metrics
+    assert set(after.artifacts) - set(before.artifacts) == {"evaluation.json"}
+    assert (after.params, after.tags) == (before.params, before.tags)
+    for other, stamp in stamps.items():
+        assert other.stat().st_mtime_ns == stamp
+    assert archive_sweeps(client, ["smoke"], out).extended == []  # nothing new: kept as it is
+
+    earlier = open_store_at(mkdir(tmp_path / "earlier"))  # imported the file before it grew
+    import_archive(earlier, archived)
+    capsys.readouterr()
+    assert main(["import", str(out), "--tracking-uri", earlier.tracking_uri]) == 0
+    assert "1 of them given later records" in capsys.readouterr().out
+    grown = cell_runs(earlier)[key]
+    assert evaluation <= set(grown.data.metrics)
+    assert "evaluation.json" in {a.path for a in earlier.list_artifacts(grown.info.run_id)}
+    settled = snapshot(earlier)
+    assert import_archive(earlier, out).extended == []
+    assert snapshot(earlier) == settled
 
 
 def bad_archive(archived: Path, tmp_path: Path, how: str) -> tuple[Path, Path]:

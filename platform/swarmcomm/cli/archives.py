@@ -51,12 +51,14 @@ def run_archive(args: argparse.Namespace) -> int:
         )
         report.written += found.written
         report.kept += found.kept
+        report.extended += found.extended
         report.unfinished += found.unfinished
         report.snapshots += found.snapshots
     runs = sum(1 for name in report.written if name.endswith(".zip"))
     print(
         f"archived {runs} runs to {out} ({len(report.kept)} were there already, "
-        f"{len(report.unfinished)} cells not finished"
+        + (f"{len(report.extended)} given their later records, " if report.extended else "")
+        + f"{len(report.unfinished)} cells not finished"
         + (f", {len(report.snapshots)} unfinished snapshots written)" if args.unfinished else ")")
     )
     return 0
@@ -68,9 +70,11 @@ def run_import(args: argparse.Namespace) -> int:
 
     client = open_store(args.tracking_uri)
     report = import_archive(client, Path(args.source), log=print)
-    resumable = f", {len(report.resumable)} unfinished cells to resume" if report.resumable else ""
+    extra = f", {len(report.extended)} of them given later records" if report.extended else ""
+    if report.resumable:
+        extra += f", {len(report.resumable)} unfinished cells to resume"
     print(
         f"imported {len(report.runs)} runs and {len(report.invocations)} sweep invocations "
-        f"from {args.source} ({len(report.present)} runs were in the store already{resumable})"
+        f"from {args.source} ({len(report.present)} runs were in the store already{extra})"
     )
     return 0

@@ -25,7 +25,10 @@ imported, it is a KILLED run that the next sweep resumes from that checkpoint, s
 when a machine goes away continues on another. It is rewritten as the cell progresses and
 removed once the cell's finished run is archived.
 
-An archive grows by adding files; a file in ``runs/`` or ``sweeps/`` is never rewritten.
+An archive grows by adding files; a file in ``runs/`` or ``sweeps/`` is never rewritten, but
+that a run file gains what its run recorded after it was archived (the metrics and artifacts of
+an evaluation), everything it held staying as it was; importing it again adds those to a run
+imported from the file before.
 Importing creates each run as a FINISHED run with the same run key, params, tags (plus
 ``imported_from`` and ``source_run_id``), histories, times and artifacts, and each invocation as
 a sweep run, unless the store holds it already: importing twice changes nothing. Every file is

@@ -19,9 +19,11 @@ from swarmcomm.runs.archive.files import (
     read_invocation_file,
     read_run_file,
 )
+from swarmcomm.runs.archive.writing import added_text, artifact_paths
 from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG
 from swarmcomm.runs.invocations import RECORD
 from swarmcomm.runs.tracking import (
+    CHECKPOINT_DIR,
     experiment_id,
     search_all,
 )
@@ -34,6 +36,7 @@ class ImportReport:
     runs: list[str] = field(default_factory=list)  # run keys created
     resumable: list[str] = field(default_factory=list)  # unfinished cells created (KILLED)
     present: list[str] = field(default_factory=list)  # run keys the store held already
+    extended: list[str] = field(default_factory=list)  # of those, runs given later records
     invocations: list[str] = field(default_factory=list)  # invocations created
 
 
@@ -53,7 +56,7 @@ def import_archive(
     report = ImportReport()
     existing = _runs_by_key(client, {record.experiment for _, record in runs + snapshots})
     archived = {(record.experiment, record.key) for _, record in runs}
-    todo, resumable = [], []
+    todo, resumable, extend = [], [], []
     for path, record in runs + snapshots:
         found = existing.get((record.experiment, record.key), [])
         for run in found:  # (a run that failed before training has no params to compare)
@@ -64,10 +67,11 @@ def import_archive(
                     f"{run.info.run_id}) with other params ({difference})"
                 )
         if record.status == "FINISHED":
-            finished = any(run.info.status == "FINISHED" for run in found)
+            finished = [run for run in found if run.info.status == "FINISHED"]
             (report.present if finished else report.runs).append(record.key)
             if not finished:
                 todo.append(record)
+            extend += [(run, record) for run in finished if _same_training(run, record)]
         elif (record.experiment, record.key) not in archived and not _taken_as_far(found, record):
             resumable.append(record)
     parents = _ensure_invocations(client, invocations, report, log)
@@ -75,6 +79,10 @@ def import_archive(
     for record in todo:
         _create_run(client, record, parents.get(record.parent_invocation), label)
         log(f"  + {record.key}  {record.run_name}")
+    for run, record in extend:
+        if added := _add_later_records(client, run, record):
+            report.extended.append(record.key)
+            log(f"  ^ {record.key}  {record.run_name} ({added})")
     for record in resumable:
         parent = parents.get(record.parent_invocation)
         iteration = checkpoint_iteration(record)
@@ -90,6 +98,30 @@ def import_archive(
             f"{checkpoint_iteration(record)})"
         )
     return report
+
+
+def _same_training(run, record: RunRecord) -> bool:
+    """Is the store's run the training the record holds (imported from it, or trained here)?"""
+    return run.data.tags.get(SOURCE_RUN_ID, run.info.run_id) == record.source_run_id
+
+
+def _add_later_records(client: MlflowClient, run, record: RunRecord) -> str:
+    """Log to the store's ``run`` the metrics and artifacts of ``record`` it lacks: what was
+    recorded on the run after an earlier import of its file (an evaluation, say). Returns what
+    was added, "" when nothing was."""
+    run_id = run.info.run_id
+    metrics = {name: h for name, h in record.metrics.items() if name not in run.data.metrics}
+    present = set(artifact_paths(client, run_id))
+    artifacts = {
+        path: content
+        for path, content in record.artifacts.items()
+        if path not in present and not path.startswith(f"{CHECKPOINT_DIR}/")
+    }
+    if not metrics and not artifacts:
+        return ""
+    _log_metrics(client, run_id, metrics)
+    _log_artifacts(client, run_id, artifacts)
+    return added_text(len(metrics), len(artifacts))
 
 
 def _taken_as_far(runs: list, record: RunRecord) -> bool:
@@ -183,23 +215,33 @@ def _create_run(
         params = [Param(k, v) for k, v in sorted(record.params.items())]
         for start in range(0, len(params), PARAMS_PER_BATCH):
             client.log_batch(run_id, params=params[start : start + PARAMS_PER_BATCH])
-        metrics = [
-            Metric(name, float(value), int(timestamp), int(step))
-            for name, history in record.metrics.items()
-            for step, value, timestamp in zip(
-                history["step"], history["value"], history["timestamp"], strict=True
-            )
-        ]
-        for start in range(0, len(metrics), METRICS_PER_BATCH):
-            client.log_batch(run_id, metrics=metrics[start : start + METRICS_PER_BATCH])
-        with tempfile.TemporaryDirectory() as tmp:
-            for name, content in record.artifacts.items():
-                path = Path(tmp) / name
-                path.parent.mkdir(parents=True, exist_ok=True)
-                path.write_bytes(content)
-            client.log_artifacts(run_id, tmp)
+        _log_metrics(client, run_id, record.metrics)
+        _log_artifacts(client, run_id, record.artifacts)
         client.set_terminated(run_id, status, end_time=record.end_time)
     except BaseException:
         client.delete_run(run_id)
         raise
     return run_id
+
+
+def _log_metrics(client: MlflowClient, run_id: str, metrics: dict[str, dict[str, list]]) -> None:
+    points = [
+        Metric(name, float(value), int(timestamp), int(step))
+        for name, history in metrics.items()
+        for step, value, timestamp in zip(
+            history["step"], history["value"], history["timestamp"], strict=True
+        )
+    ]
+    for start in range(0, len(points), METRICS_PER_BATCH):
+        client.log_batch(run_id, metrics=points[start : start + METRICS_PER_BATCH])
+
+
+def _log_artifacts(client: MlflowClient, run_id: str, artifacts: dict[str, bytes]) -> None:
+    if not artifacts:
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, content in artifacts.items():
+            path = Path(tmp) / name
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+        client.log_artifacts(run_id, tmp)

@@ -5,7 +5,7 @@ import json
 import tempfile
 import zipfile
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mlflow.exceptions import MlflowException
@@ -43,6 +43,7 @@ POLICY_KEYS = ("config", "iteration", "env_steps", "policy")
 class ArchiveReport:
     written: list[str] = field(default_factory=list)  # files added, relative to the archive
     kept: list[str] = field(default_factory=list)  # runs whose file was there already
+    extended: list[str] = field(default_factory=list)  # run files that gained later records
     unfinished: list[str] = field(default_factory=list)  # cells without a finished run
     snapshots: list[str] = field(default_factory=list)  # unfinished files (re)written
 
@@ -122,13 +123,18 @@ def _archive(
         path = out / RUNS / f"{key}.zip"
         (out / UNFINISHED / path.name).unlink(missing_ok=True)  # superseded by the finished run
         if path.exists():
-            report.kept.append(key)
             archived = _archived_source(path)
             if archived not in (None, run.data.tags.get(SOURCE_RUN_ID, run_id)):
+                report.kept.append(key)
                 log(
                     f"  kept {RUNS}/{path.name}: it holds run {archived}, not the store's run "
                     f"{run_id} of the same cell (an archive never rewrites a file)"
                 )
+            elif added := _extend(client, run_id, path):
+                report.extended.append(f"{RUNS}/{path.name}")
+                log(f"  ^ {RUNS}/{path.name}  {run.data.tags.get('mlflow.runName', '')} ({added})")
+            else:
+                report.kept.append(key)
             continue
         write_run_file(read_run(client, run_id), path)
         report.written.append(f"{RUNS}/{path.name}")
@@ -166,6 +172,31 @@ def _snapshot(
     log(f"  ~ {UNFINISHED}/{path.name}  {record.run_name} (checkpoint at iteration {iteration})")
 
 
+def _extend(client: MlflowClient, run_id: str, path: Path) -> str:
+    """Add to the run file at ``path`` what its run recorded after it was archived: metrics and
+    artifacts the file lacks (an evaluation on other swarm sizes, say). What the file held stays
+    as it was. Returns what was added ("12 metrics, 1 artifact"), "" when nothing was."""
+    old = read_run_file(path)
+    metrics = [name for name in client.get_run(run_id).data.metrics if name not in old.metrics]
+    paths = [p for p in artifact_paths(client, run_id) if p not in old.artifacts]
+    if not metrics and not paths:
+        return ""
+    record = replace(
+        old,
+        metrics={**old.metrics, **{name: _history(client, run_id, name) for name in metrics}},
+        artifacts={**old.artifacts, **_download(client, run_id, paths)},
+    )
+    write_run_file(record, path)
+    return added_text(len(metrics), len(paths))
+
+
+def added_text(metrics: int, artifacts: int) -> str:
+    """ "added 12 metrics, 1 artifact"."""
+    parts = [f"{metrics} metric{'s' * (metrics != 1)}"] if metrics else []
+    parts += [f"{artifacts} artifact{'s' * (artifacts != 1)}"] if artifacts else []
+    return "added " + ", ".join(parts)
+
+
 def _archived_source(path: Path) -> str | None:
     """The source run id recorded in a run file, or None when it cannot be read."""
     try:
@@ -183,17 +214,8 @@ def read_run(client: MlflowClient, run_id: str, training_state: bool = False) ->
     state = load_checkpoint(client, run_id)  # ValueError when it has none
     if training_state:
         tags[CHECKPOINT_ITERATION_TAG] = str(int(state["iteration"]))
-    metrics = {}
-    for name in sorted(run.data.metrics):
-        history = sorted(
-            client.get_metric_history(run_id, name), key=lambda m: (m.step, m.timestamp)
-        )
-        metrics[name] = {
-            "step": [m.step for m in history],
-            "value": [m.value for m in history],
-            "timestamp": [m.timestamp for m in history],
-        }
-    artifacts = _download_artifacts(client, run_id)
+    metrics = {name: _history(client, run_id, name) for name in sorted(run.data.metrics)}
+    artifacts = _download(client, run_id, artifact_paths(client, run_id))
     artifacts[FINAL_POLICY] = _state_bytes(state if training_state else _policy_only(state))
     parent_invocation = _invocation_of(client, run.data.tags.get("mlflow.parentRunId"))
     experiment = client.get_experiment(run.info.experiment_id).name
@@ -223,20 +245,32 @@ def _invocation_of(client: MlflowClient, parent: str | None) -> str | None:
         return None
 
 
-def _download_artifacts(client: MlflowClient, run_id: str) -> dict[str, bytes]:
-    """Every artifact file of the run but those under ``checkpoints/``."""
-    found: dict[str, bytes] = {}
+def _history(client: MlflowClient, run_id: str, name: str) -> dict[str, list]:
+    """A metric's whole history as the archive holds it, in step order."""
+    history = sorted(client.get_metric_history(run_id, name), key=lambda m: (m.step, m.timestamp))
+    return {
+        "step": [m.step for m in history],
+        "value": [m.value for m in history],
+        "timestamp": [m.timestamp for m in history],
+    }
+
+
+def artifact_paths(client: MlflowClient, run_id: str) -> list[str]:
+    """The path of every artifact file of the run but those under ``checkpoints/``."""
+    paths, pending = [], [None]
+    while pending:
+        for item in client.list_artifacts(run_id, pending.pop()):
+            if not item.is_dir:
+                paths.append(item.path)
+            elif item.path != CHECKPOINT_DIR:
+                pending.append(item.path)
+    return paths
+
+
+def _download(client: MlflowClient, run_id: str, paths: list[str]) -> dict[str, bytes]:
+    """Path -> content of the given artifact files of the run."""
     with tempfile.TemporaryDirectory() as tmp:
-        pending = [None]
-        while pending:
-            for item in client.list_artifacts(run_id, pending.pop()):
-                if item.is_dir:
-                    if item.path != CHECKPOINT_DIR:
-                        pending.append(item.path)
-                    continue
-                local = client.download_artifacts(run_id, item.path, tmp)
-                found[item.path] = Path(local).read_bytes()
-    return found
+        return {p: Path(client.download_artifacts(run_id, p, tmp)).read_bytes() for p in paths}
 
 
 def _policy_only(state: dict) -> dict:
