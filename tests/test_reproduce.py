@@ -31,8 +31,9 @@ task = ["link"]
 protocol = ["2d", "2dsp"]
 history = [2]
 """
-# A supplement that is a paper panel at other settings (as link-panel is): a part named link-obs,
-# here the same cells as the smoke grid's link-obs 2d and 2dsp, so nothing more is trained.
+# A supplement that is a paper panel at other settings (a file that includes link-obs): a part
+# named link-obs, here the same cells as the smoke grid's link-obs 2d and 2dsp, so nothing more
+# is trained.
 TINY_PANEL_PART = """
 budget = "smoke"
 seeds = 2
@@ -309,10 +310,10 @@ def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
     assert claims["1d beats 2d"] == "inconclusive"
     assert "without shortest paths the swarm struggles to link (linked < 50 % of steps)" in claims
 
-    other = {("link-long", "2d"): low, ("link-long", "2dsp"): high}
-    claims = supplement_claims(finals_of(other, 0.3), ("link-long",))
+    other = {("link-2d-2dsp", "2d"): low, ("link-2d-2dsp", "2dsp"): high}
+    claims = supplement_claims(finals_of(other, 0.3), ("link-2d-2dsp",))
     assert [(c.panel, c.statement, c.verdict) for c in claims] == [
-        ("link-long", "2dsp beats 2d", "supported")
+        ("link-2d-2dsp", "2dsp beats 2d", "supported")
     ]
 
 

@@ -160,7 +160,8 @@ def paper_claims(finals_of: Callable[[str], pd.DataFrame | None]) -> list[Claim]
 
 
 def check_supplement_claims(returns: pd.DataFrame, part: str) -> list[Claim]:
-    """The link claims a supplementary link sweep (e.g. ``link-long``) can test: 2dsp vs 2d/1d."""
+    """The link claims a supplementary link sweep (2d vs 2dsp at other settings, say) can test:
+    2dsp vs 2d/1d."""
     rows = returns[returns.part == part]
     variants = set(rows.variant)
     sp = _values(rows, part, "2dsp")

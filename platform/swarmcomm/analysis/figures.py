@@ -47,7 +47,8 @@ PANEL_TITLES = {
     "edge-history": "edge task: history length (2d)",
     "edge-obs": "edge task: observation models (history 2)",
     "link-obs": "link task: observation models (history 2, radius 0.24 m)",
-    "link-long": "link task at the paper budget (history 2)",
+    "edge-obs-long": "edge task: observation models, 400 iterations (history 2)",
+    "link-faithful-long": "link/2dsp at 0.2 m to 10 M env steps (history 2)",
     "link-ablations": "link/2dsp ablations, 1.2 M env steps each",
 }
 

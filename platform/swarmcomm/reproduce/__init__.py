@@ -5,7 +5,7 @@
 3. the panels (mean +/- std) exported as PNG and SVG, with curve and final-value CSVs;
 4. the report's generated blocks (setup, final tables, claims, swarm sizes) rewritten.
 
-Supplementary sweeps (``--supplement link-long``) are trained after the grid at their own
+Supplementary sweeps (``--supplement edge-obs-long``) are trained after the grid at their own
 files' budget and seeds, and get their own figure, table and claims.
 
 `spec` holds what is reproduced, as data (`PAPER`); `pipeline` the generic steps; `blocks` the

@@ -72,8 +72,8 @@ def sizes_blocks(trained: Sizes, random: Sizes, sweep: str | None = None) -> dic
 
 def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]]) -> dict:
     """Per supplementary sweep (and its runs): its settings, final table and the claims it can
-    test, and, for a sweep that includes an evaluated panel (``link-panel``), that panel's
-    swarm-size table.
+    test, and, for a sweep that includes an evaluated panel (a file that includes
+    ``link-obs``), that panel's swarm-size table.
 
     A sweep with a ``baseline`` (an ablation) gets the ablation table instead: every arm next
     to the baseline, with each run's mean actions on fresh placements, plus the reference
