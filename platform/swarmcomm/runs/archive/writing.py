@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from mlflow.entities import Run
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
@@ -130,7 +131,7 @@ def _archive(
                     f"  kept {RUNS}/{path.name}: it holds run {archived}, not the store's run "
                     f"{run_id} of the same cell (an archive never rewrites a file)"
                 )
-            elif added := _extend(client, run_id, path):
+            elif added := _extend(client, run, path):
                 report.extended.append(f"{RUNS}/{path.name}")
                 log(f"  ^ {RUNS}/{path.name}  {run.data.tags.get('mlflow.runName', '')} ({added})")
             else:
@@ -172,12 +173,13 @@ def _snapshot(
     log(f"  ~ {UNFINISHED}/{path.name}  {record.run_name} (checkpoint at iteration {iteration})")
 
 
-def _extend(client: MlflowClient, run_id: str, path: Path) -> str:
+def _extend(client: MlflowClient, run: Run, path: Path) -> str:
     """Add to the run file at ``path`` what its run recorded after it was archived: metrics and
     artifacts the file lacks (an evaluation on other swarm sizes, say). What the file held stays
     as it was. Returns what was added ("12 metrics, 1 artifact"), "" when nothing was."""
+    run_id = run.info.run_id
     old = read_run_file(path)
-    metrics = [name for name in client.get_run(run_id).data.metrics if name not in old.metrics]
+    metrics = [name for name in run.data.metrics if name not in old.metrics]
     paths = [p for p in artifact_paths(client, run_id) if p not in old.artifacts]
     if not metrics and not paths:
         return ""
