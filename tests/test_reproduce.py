@@ -233,6 +233,24 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     assert after == before  # nothing trained, every evaluation read back
 
 
+def test_figures_go_where_the_reports_links_point_wherever_the_store_is(
+    reproduced, tmp_path, monkeypatch
+):
+    """With the store elsewhere ($SWARMCOMM_RESULTS), figures land in results/figures beside
+    the report, the folder its hand-written links name."""
+    reproduced.use(monkeypatch)
+    report = tmp_path / "clone" / "REPRODUCTION.md"
+    report.parent.mkdir()
+    report.write_text(reproduced.text)
+    args = list(reproduced.args)
+    args[args.index("--report") + 1] = str(report)
+    del args[args.index("--figures") : args.index("--figures") + 2]
+    assert main([*args, "--no-train"]) == 0
+    assert "](results/figures/paper.png)" in (EXPERIMENTS.parent / "REPRODUCTION.md").read_text()
+    assert (report.parent / "results" / "figures" / "paper.png").stat().st_size > 1000
+    assert not (reproduced.root / "results" / "figures").exists()
+
+
 def test_an_empty_store_leaves_the_committed_report_and_figures_alone(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
     report = tmp_path / "REPRODUCTION.md"

@@ -29,7 +29,9 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
         "--episodes", type=positive_int, default=10, help="episodes per swarm size"
     )
     reproduce.add_argument("--report", default="REPRODUCTION.md", help="the report to rewrite")
-    reproduce.add_argument("--figures", help="folder (default: results/figures)")
+    reproduce.add_argument(
+        "--figures", help="folder (default: results/figures beside the report, as its links read)"
+    )
     reproduce.add_argument(
         "--no-train", action="store_true", help="write up what the store holds; train nothing"
     )

@@ -26,7 +26,6 @@ from swarmcomm.learn import TrainConfig, evaluate_random
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
-from swarmcomm.runs.paths import results_dir
 from swarmcomm.runs.registry import Sweep, load_sweep, unique_cells
 from swarmcomm.runs.sweep import run_sweep
 from swarmcomm.runs.tracking import open_store
@@ -42,7 +41,7 @@ class Options:
     sizes: list[int] = field(default_factory=lambda: [5, 10, 20, 40])
     episodes: int = 10
     report: Path = Path("REPRODUCTION.md")
-    figures: Path | None = None  # default: results/figures
+    figures: Path | None = None  # default: results/figures beside the report (its links' folder)
     tracking_uri: str | None = None
     experiment: str = SWEEP_EXPERIMENT
     retries: int = 2
@@ -104,7 +103,8 @@ def reproduce(
         sizes = evaluate_sizes(ctx, sweep, finished)
     all_runs = pd.concat([runs, *(r for _, r in extra)], ignore_index=True)
     ctx.histories = metric_histories(ctx.client, list(all_runs["run_id"].dropna()))
-    figures = options.figures or results_dir() / "figures"
+    # The report links its figures as results/figures/..., wherever the store is.
+    figures = options.figures or options.report.parent / "results" / "figures"
     log(f"[3/4] figures -> {figures}")
     grid_runs = runs if write_grid else runs.iloc[:0]
     for path in export_figures(ctx, grid_runs, figures, [r for _, r in extra]):
