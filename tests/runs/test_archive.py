@@ -245,6 +245,34 @@ def bad_archive(archived: Path, tmp_path: Path, how: str) -> tuple[Path, Path]:
     return out, path
 
 
+def test_a_cell_finished_in_another_training_keeps_the_stores_run_and_says_so(
+    archived, store, tmp_path, capsys
+):
+    """An archive whose file holds another training of a cell the store finished (a cell trained
+    anew and the file replaced, or trained here too): the store's run stays, named in a line."""
+    client = client_for(store)
+    assert main(["import", str(archived)]) == 0
+    before = snapshot(client)
+    other = tmp_path / "other"
+    shutil.copytree(archived, other)
+    path = sorted((other / RUNS).iterdir())[0]
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    run = json.loads(members["run.json"])
+    run["source_run_id"] = "0" * 32  # trained elsewhere, under the same run key and params
+    members["run.json"] = json.dumps(run).encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+    capsys.readouterr()
+    assert main(["import", str(other)]) == 0
+    out = capsys.readouterr().out
+    kept = [line for line in out.splitlines() if line.startswith("  = ")]
+    assert len(kept) == 1 and kept[0].startswith(f"  = {path.stem} ")
+    assert "1 of them other trainings of the same cells, kept" in out
+    assert snapshot(client) == before
+
+
 @pytest.mark.parametrize("how", ["newer format", "truncated", "other params"])
 def test_a_bad_archive_gets_a_one_line_error_and_changes_nothing(
     archived, store, tmp_path, capsys, how

@@ -71,6 +71,8 @@ def run_import(args: argparse.Namespace) -> int:
     client = open_store(args.tracking_uri)
     report = import_archive(client, Path(args.source), log=print)
     extra = f", {len(report.extended)} of them given later records" if report.extended else ""
+    if report.other_trainings:
+        extra += f", {len(report.other_trainings)} of them other trainings of the same cells, kept"
     if report.resumable:
         extra += f", {len(report.resumable)} unfinished cells to resume"
     print(

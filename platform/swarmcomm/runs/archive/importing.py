@@ -37,6 +37,8 @@ class ImportReport:
     resumable: list[str] = field(default_factory=list)  # unfinished cells created (KILLED)
     present: list[str] = field(default_factory=list)  # run keys the store held already
     extended: list[str] = field(default_factory=list)  # of those, runs given later records
+    # of those, cells the store finished in another training than the archive's (its own kept)
+    other_trainings: list[str] = field(default_factory=list)
     invocations: list[str] = field(default_factory=list)  # invocations created
 
 
@@ -56,7 +58,7 @@ def import_archive(
     report = ImportReport()
     existing = _runs_by_key(client, {record.experiment for _, record in runs + snapshots})
     archived = {(record.experiment, record.key) for _, record in runs}
-    todo, resumable, extend = [], [], []
+    todo, resumable, extend, others = [], [], [], []
     for path, record in runs + snapshots:
         found = existing.get((record.experiment, record.key), [])
         for run in found:  # (a run that failed before training has no params to compare)
@@ -71,7 +73,11 @@ def import_archive(
             (report.present if finished else report.runs).append(record.key)
             if not finished:
                 todo.append(record)
-            extend += [(run, record) for run in finished if _same_training(run, record)]
+            same = [run for run in finished if _same_training(run, record)]
+            extend += [(run, record) for run in same]
+            if finished and not same:
+                report.other_trainings.append(record.key)
+                others.append((finished[0], record))
         elif (record.experiment, record.key) not in archived and not _taken_as_far(found, record):
             resumable.append(record)
     parents = _ensure_invocations(client, invocations, report, log)
@@ -83,6 +89,11 @@ def import_archive(
         if added := _add_later_records(client, run, record):
             report.extended.append(record.key)
             log(f"  ^ {record.key}  {record.run_name} ({added})")
+    for run, record in others:
+        log(
+            f"  = {record.key}  {record.run_name}: kept the store's run {run.info.run_id}, "
+            "another training of this cell than the archive's"
+        )
     for record in resumable:
         parent = parents.get(record.parent_invocation)
         iteration = checkpoint_iteration(record)
