@@ -153,7 +153,7 @@ def test_sweep_resumes_after_kill_9(store):
 def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     """Workers killed with their sweep leave RUNNING runs with fresh heartbeats; their process
     ids show they are gone, so the restart resumes them without waiting for the heartbeat."""
-    from swarmcomm.runs.liveness import STALE_AFTER_S
+    from swarmcomm.runs.liveness import HEARTBEAT_TAG, STALE_AFTER_S
 
     (store / "experiments" / "slow.toml").write_text(
         SMOKE_FAST.replace(
@@ -182,13 +182,15 @@ def test_a_restart_after_kill_9_of_the_whole_group_resumes_at_once(store):
     time.sleep(1)
     stranded = [r for r in cell_runs(client_for(store)) if r.info.status == "RUNNING"]
     assert stranded, "no run was left RUNNING by the kill"
+    # A restart that waited for the heartbeats to go stale would take the runs up only after
+    # this moment; however slow the machine, taking them up at once comes before it.
+    stale_at = min(float(r.data.tags[HEARTBEAT_TAG]) for r in stranded) + STALE_AFTER_S
     second = subprocess.Popen(
         command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
-    start = time.time()
     while not all(_taken_up(client_for(store).get_run(r.info.run_id), r) for r in stranded):
-        elapsed = time.time() - start  # the restart takes them up at once, not after a heartbeat
-        assert elapsed < STALE_AFTER_S / 2, f"not taken up after {elapsed:.0f} s"
+        late = time.time() - stale_at
+        assert late < 0, f"taken up no sooner than the heartbeats went stale ({late:+.0f} s)"
         time.sleep(0.5)
     assert second.wait(timeout=600) == 0, second.stderr.read()[-2000:]
     client = client_for(store)
