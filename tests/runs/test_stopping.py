@@ -10,7 +10,7 @@ import time
 import pytest
 
 from helpers import client_for
-from swarmcomm.runs.liveness import HOST_TAG, STALE_AFTER_S
+from swarmcomm.runs.liveness import HEARTBEAT_TAG, HOST_TAG, STALE_AFTER_S
 from swarmcomm.runs.registry import load_sweep, unique_cells
 
 # Each iteration of these cells takes about half a second here, so the signal finds both cells
@@ -110,10 +110,11 @@ def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
     client = client_for(store)
     for run in stopped:  # as if the next sweep ran in a new container, under a new host name
         client.set_tag(run.info.run_id, HOST_TAG, "an-old-container")
+    # Waiting for the heartbeats to go stale would resume them only after this moment.
+    stale_at = min(float(r.data.tags[HEARTBEAT_TAG]) for r in stopped) + STALE_AFTER_S
     again = start("sweep", "slow", "--workers", "2")
-    began = time.time()
     while any(r.info.status == "KILLED" for r in runs_of(store)):
-        assert time.time() - began < STALE_AFTER_S / 2, "not resumed at once"
+        assert time.time() < stale_at, "not resumed before the heartbeats went stale"
         assert again.poll() is None, again.stderr.read()[-3000:]
         time.sleep(0.5)
     assert again.wait(timeout=600) == 0, again.stderr.read()[-3000:]
