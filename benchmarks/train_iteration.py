@@ -114,12 +114,13 @@ def count_update_ops(config: TrainConfig) -> Counter[str]:
     rollout = trainer.collect()
     counter = OpCounter()
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
+    sigmoid_form = policy_module.SIGMOID_FORM_ON_CPU
     policy_module.SIGMOID_FORM_ON_CPU = False  # a GPU runs the tanh layers as they are
     try:
         with parts_wrapped(counter.wrap, labels), counter:
             trainer.update(rollout)
     finally:
-        policy_module.SIGMOID_FORM_ON_CPU = True
+        policy_module.SIGMOID_FORM_ON_CPU = sigmoid_form
     return counter.counts
 
 

@@ -12,9 +12,9 @@ Optionally (a departure from the paper, ``obs_norm``) each pair is standardized 
 statistics held as buffers (identity by default) before the shared layers. `CentralValueNet` is
 the other departure: a value of the arena's global state instead of a robot's history.
 
-The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``. On the CPU the forward passes
-evaluate them in the equal sigmoid form of `swarmcomm.learn.sigmoid_form`, which is faster
-there; on a GPU as they are, which launches fewer kernels.
+The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``, evaluated as they are on
+every device. The sigmoid form of `swarmcomm.learn.sigmoid_form` (the same function, faster on
+a CPU) is an option, off by default: `SIGMOID_FORM_ON_CPU`.
 """
 
 import math
@@ -27,8 +27,12 @@ from torch import nn
 
 from swarmcomm.learn.sigmoid_form import affine, folded, tanh_layer, to_tanh
 
-SIGMOID_FORM_ON_CPU = True
-"""Evaluate the tanh layers in sigmoid form on the CPU (the same function, faster there)."""
+SIGMOID_FORM_ON_CPU = False
+"""Evaluate the tanh layers in sigmoid form on the CPU: the same function, and an update in
+about 0.6x the time there, but it rounds differently and does not learn the same. At history 8
+(edge/2d, seeds 0-4) it ended every run higher than the tanh layers, by 10 % on average, while
+at histories 2 and 4 the two ended alike (REPRODUCTION.md, "Runs of two code versions"). Off,
+CPU and GPU runs evaluate the same layers and learn alike."""
 
 
 PIECE_SAMPLES = 4096

@@ -4,10 +4,15 @@
 ``s = sigmoid(2 z)`` instead of ``y = tanh(z)`` and folds the ``2 s - 1`` into the next affine
 layer: ``W y + b = (2 W) s + (b - W 1)``. Doubling is exact in floating point, so the layers'
 parameters stay those of the tanh network (checkpoints and the paper's architecture are
-unchanged), and only the folded bias ``b - W 1`` rounds differently. On the CPU torch's tanh
-costs about 3.5 ns an element and sigmoid about 1 ns, and tanh was half of a forward pass of
-the history networks. Autograd differentiates this form as usual, twice included (TRPO's
-Fisher-vector products).
+unchanged). What rounds differently: the folded bias ``b - W 1``, the activations (``s`` near
+1/2 holds ``y`` near 0 to an absolute, not a relative, precision) and the weights' gradients
+(``2 delta s - delta`` instead of ``delta y``). On the CPU torch's tanh costs about 3.5 ns an
+element and sigmoid about 1 ns, and tanh was half of a forward pass of the history networks.
+Autograd differentiates this form as usual, twice included (TRPO's Fisher-vector products).
+
+The networks use it only where `swarmcomm.learn.policy.SIGMOID_FORM_ON_CPU` is set, which it is
+not by default: trained with it, history-8 policies ended systematically higher than with the
+tanh layers, so the rounding changes what is learnt.
 """
 
 import torch
