@@ -1,5 +1,7 @@
-"""The networks' sigmoid form computes the tanh networks of the paper, values and gradients."""
+"""The networks' sigmoid form computes the tanh networks of the paper, values and gradients;
+by default the CPU runs the tanh layers themselves."""
 
+import pytest
 import torch
 from torch import nn
 
@@ -14,6 +16,12 @@ def plain_tanh_net(net, histories: torch.Tensor) -> torch.Tensor:
     return net.head(net.pair_encoder(histories).flatten(start_dim=-2))
 
 
+@pytest.fixture
+def sigmoid_form(monkeypatch):
+    """The networks in sigmoid form on the CPU (an option, off by default)."""
+    monkeypatch.setattr(policy_module, "SIGMOID_FORM_ON_CPU", True)
+
+
 def test_a_tanh_layer_in_sigmoid_form_is_tanh():
     torch.manual_seed(0)
     layer, after = nn.Linear(7, 5), nn.Linear(5, 3)
@@ -25,7 +33,7 @@ def test_a_tanh_layer_in_sigmoid_form_is_tanh():
     torch.testing.assert_close(out, after(torch.tanh(layer(x))), rtol=0, atol=1e-14)
 
 
-def test_the_history_policy_is_the_papers_tanh_network():
+def test_the_history_policy_is_the_papers_tanh_network(sigmoid_form):
     torch.manual_seed(1)
     policy = HistoryPolicy(history=4, pair_dim=43)
     with torch.no_grad():  # a policy that has learnt, not the small initial output layer
@@ -44,7 +52,7 @@ def test_the_history_policy_is_the_papers_tanh_network():
         assert (a - b).norm() <= 1e-5 * b.norm()
 
 
-def test_the_central_value_is_its_tanh_network():
+def test_the_central_value_is_its_tanh_network(sigmoid_form):
     torch.manual_seed(2)
     value = CentralValueNet(state_dim=30)
     states = torch.randn(50, 30)
@@ -53,7 +61,7 @@ def test_the_central_value_is_its_tanh_network():
     )
 
 
-def test_second_derivatives_match_the_tanh_network():
+def test_second_derivatives_match_the_tanh_network(sigmoid_form):
     """TRPO's Fisher-vector products differentiate the policy twice."""
     torch.manual_seed(3)
     policy = HistoryPolicy(history=2, pair_dim=11).double()
@@ -74,10 +82,13 @@ def test_second_derivatives_match_the_tanh_network():
         torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-11)
 
 
-def test_without_the_sigmoid_form_the_cpu_runs_the_tanh_layers_as_they_are(monkeypatch):
-    """What a GPU runs (and what the kernel count of benchmarks/train_iteration.py counts)."""
+def test_by_default_the_cpu_runs_the_tanh_layers_as_they_are():
+    """What a GPU runs, and what the reference runs' history-8 cells were trained with: the
+    sigmoid form rounds differently and learns h8 differently (REPRODUCTION.md)."""
     torch.manual_seed(4)
     policy = HistoryPolicy(history=2, pair_dim=43)
     histories = torch.randn(16, 2, 43)
-    monkeypatch.setattr(policy_module, "SIGMOID_FORM_ON_CPU", False)
     assert torch.equal(policy.mean_action(histories), plain_tanh_net(policy.net, histories))
+    value = CentralValueNet(state_dim=30)
+    states = torch.randn(50, 30)
+    assert torch.equal(value.normalized(states), value.net(states).squeeze(-1))
