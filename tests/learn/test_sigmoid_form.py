@@ -87,8 +87,14 @@ def test_by_default_the_cpu_runs_the_tanh_layers_as_they_are():
     sigmoid form rounds differently and learns h8 differently (REPRODUCTION.md)."""
     torch.manual_seed(4)
     policy = HistoryPolicy(history=2, pair_dim=43)
+    assert not policy.net.in_sigmoid_form()
     histories = torch.randn(16, 2, 43)
-    assert torch.equal(policy.mean_action(histories), plain_tanh_net(policy.net, histories))
     value = CentralValueNet(state_dim=30)
     states = torch.randn(50, 30)
-    assert torch.equal(value.normalized(states), value.net(states).squeeze(-1))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # bit for bit: one thread splits each product one way only
+    try:
+        assert torch.equal(policy.mean_action(histories), plain_tanh_net(policy.net, histories))
+        assert torch.equal(value.normalized(states), value.net(states).squeeze(-1))
+    finally:
+        torch.set_num_threads(threads)
