@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
-from torch.nn.utils import parameters_to_vector, vector_to_parameters
+from torch.nn.utils import parameters_to_vector
 
 from swarmcomm.learn.policy import HistoryPolicy, StandardizedValue, log_prob
 
@@ -182,12 +182,27 @@ def trpo_step(
     old_loss = float(loss.detach())
     with torch.no_grad():
         for k in range(line_search_steps):
-            vector_to_parameters(old_params + backtrack**k * full_step, params)
+            copy_into_parameters(old_params + backtrack**k * full_step, params)
             new_loss, kl = torch.stack(surrogate_and_kl()).tolist()  # one read-back
             if kl <= max_kl and new_loss > old_loss and math.isfinite(new_loss):
                 return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
-        vector_to_parameters(old_params, params)
+        copy_into_parameters(old_params, params)
     return TRPOStats(0.0, entropy, 0.0, line_search_steps, False)
+
+
+def copy_into_parameters(vector: torch.Tensor, params: list[torch.Tensor]) -> None:
+    """Write a flat ``vector`` into ``params`` in place, each keeping its own storage.
+
+    ``torch.nn.utils.vector_to_parameters`` makes each parameter a view into the vector, at an
+    offset that is not aligned as a fresh tensor is; a matrix product on such a weight rounds
+    differently from one on the same values loaded from a checkpoint, so a resumed run would
+    drift from the uninterrupted one.
+    """
+    offset = 0
+    for param in params:
+        size = param.numel()
+        param.copy_(vector[offset : offset + size].view_as(param))
+        offset += size
 
 
 def fit_value(
