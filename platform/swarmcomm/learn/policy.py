@@ -30,7 +30,7 @@ from swarmcomm.learn.sigmoid_form import affine, folded, tanh_layer, to_tanh
 SIGMOID_FORM_ON_CPU = False
 """Evaluate the tanh layers in sigmoid form on the CPU: the same function, and an update in
 about 0.85x the time there, but it rounds differently and does not learn the same. At history 8
-(edge/2d, seeds 0-4) it ended every run higher than the tanh layers, by 10 % on average, while
+(edge/2d, seeds 0-7) it ended 7 of 8 runs higher than the tanh layers, by 7 % on average, while
 at histories 2 and 4 the two ended alike (REPRODUCTION.md, "Runs of two code versions"). Off,
 a CPU evaluates the same layers as a GPU."""
 
