@@ -198,11 +198,8 @@ def copy_into_parameters(vector: torch.Tensor, params: list[torch.Tensor]) -> No
     differently from one on the same values loaded from a checkpoint, so a resumed run would
     drift from the uninterrupted one.
     """
-    offset = 0
-    for param in params:
-        size = param.numel()
-        param.copy_(vector[offset : offset + size].view_as(param))
-        offset += size
+    for param, chunk in zip(params, vector.split([p.numel() for p in params]), strict=True):
+        param.copy_(chunk.view_as(param))
 
 
 def fit_value(
