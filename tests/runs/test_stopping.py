@@ -7,10 +7,15 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
+import torch
 
 from helpers import client_for
-from swarmcomm.runs.liveness import HEARTBEAT_TAG, HOST_TAG, STALE_AFTER_S
+from swarmcomm.learn import TrainConfig, Trainer
+from swarmcomm.learn.config import budget
+from swarmcomm.runs import stopping
+from swarmcomm.runs.liveness import HEARTBEAT_TAG, HOST_TAG, PID_TAG, STALE_AFTER_S
 from swarmcomm.runs.registry import load_sweep, unique_cells
 
 # Each iteration of these cells takes about half a second here, so the signal finds both cells
@@ -27,6 +32,36 @@ task = ["edge"]
 protocol = ["2d", "sensor"]
 history = [2]
 """
+
+
+def test_a_signal_mid_iteration_stops_it_at_the_next_step_and_the_process_trains_on():
+    """The handler only notes a signal; the trainer raises the stop at its next stop point, in
+    plain Python, so nothing in torch or numba is cut off half-way (a raise from the handler
+    itself once came out as a numba SystemError, or left torch's grad mode off)."""
+    config = TrainConfig.from_dict(
+        {**budget("smoke"), "task": "edge", "protocol": "2d", "history": 2, "episode_steps": 30}
+    )
+    trainer = Trainer(config)
+    trainer.stop_point = stopping.check
+    simulate, steps = trainer.env.step, []
+
+    def step_and_signal_at_the_tenth(action):
+        steps.append(len(steps))
+        if len(steps) == 10:
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler runs inside this step
+        return simulate(action)
+
+    trainer.env.step = step_and_signal_at_the_tenth
+    with stopping.handling():
+        with pytest.raises(stopping.SignalStop):
+            trainer.iterate()
+        assert len(steps) == 10  # stopped right after the step the signal arrived in
+        assert trainer.iteration == 0
+    assert torch.is_grad_enabled()
+    trainer.env.step = simulate
+    with stopping.handling():
+        assert np.isfinite(trainer.iterate()["return_mean"])
+    assert trainer.iteration == 1
 
 
 def env() -> dict[str, str]:
@@ -84,15 +119,19 @@ def group_gone(pgid: int, within_s: float = 10.0) -> bool:
 
 
 @pytest.mark.parametrize(
-    ("signum", "whole_group"),
-    [(signal.SIGTERM, False), pytest.param(signal.SIGINT, True, marks=pytest.mark.slow)],
-    ids=["sigterm-to-the-launcher", "ctrl-c-to-the-group"],
+    ("signum", "whole_group", "backend"),
+    [
+        (signal.SIGTERM, False, "local"),
+        pytest.param(signal.SIGINT, True, "local", marks=pytest.mark.slow),
+        pytest.param(signal.SIGTERM, False, "ray", marks=pytest.mark.slow),
+    ],
+    ids=["sigterm-to-the-launcher", "ctrl-c-to-the-group", "sigterm-to-a-ray-launcher"],
 )
 def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
-    store, signum, whole_group
+    store, signum, whole_group, backend
 ):
     (store / "experiments" / "slow.toml").write_text(SLOW)
-    launcher = start("sweep", "slow", "--workers", "2")
+    launcher = start("sweep", "slow", "--workers", "2", "--backend", backend)
     wait_until_training(store, launcher, count=2)
     signalled = time.time()
     (os.killpg if whole_group else os.kill)(launcher.pid, signum)
@@ -105,7 +144,8 @@ def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
     assert took < 20, f"stopping took {took:.0f} s"
     assert group_gone(launcher.pid), "a worker outlived its launcher"
     stopped = runs_of(store)
-    assert {r.info.status for r in stopped} == {"KILLED"}
+    why = {r.data.tags["run_key"]: r.data.tags.get("failure_reason") for r in stopped}
+    assert {r.info.status for r in stopped} == {"KILLED"}, why
     assert {r.data.tags["stopped_by"] for r in stopped} == {signal.Signals(signum).name}
     client = client_for(store)
     for run in stopped:  # as if the next sweep ran in a new container, under a new host name
@@ -126,6 +166,22 @@ def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
         assert int(run.data.tags["resumed_from_iteration"]) >= 2
         assert run.data.tags["attempts"] == "1"  # a stop is not a failed attempt
         assert "stopped_by" not in run.data.tags
+
+
+def test_a_signal_to_a_worker_alone_stops_its_cell_and_the_sweep_resumes_and_finishes_it(
+    store,
+):
+    """A stop belongs to the cell it stopped: the same worker trains the resumed cell through."""
+    (store / "experiments" / "slow.toml").write_text(SLOW.replace('"2d", "sensor"', '"2d"'))
+    launcher = start("sweep", "slow", "--workers", "1")
+    wait_until_training(store, launcher, count=1)
+    (run,) = runs_of(store)
+    os.kill(int(run.data.tags[PID_TAG]), signal.SIGTERM)
+    assert launcher.wait(timeout=300) == 0, launcher.stderr.read()[-3000:]
+    (run,) = runs_of(store)
+    assert run.info.status == "FINISHED"
+    assert int(run.data.tags["resumed_from_iteration"]) >= 2
+    assert run.data.tags["attempts"] == "1"
 
 
 @pytest.mark.slow

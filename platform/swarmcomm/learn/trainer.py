@@ -13,6 +13,7 @@ comes from one CPU generator, so a run samples the same noise on every device.
 import copy
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,11 +81,23 @@ class RunningMoments:
         self.mean, self.var = state["mean"].to(device), state["var"].to(device)
 
 
+def _never_stop() -> None:
+    pass
+
+
 class Trainer:
-    """Shared-policy TRPO on one task x protocol x history configuration."""
+    """Shared-policy TRPO on one task x protocol x history configuration.
+
+    ``stop_point`` is called where an iteration may be abandoned safely: after every simulation
+    step and between the update's phases, in plain Python with no library call in progress. A
+    stop raised there leaves nothing half-done (an exception raised from a signal handler in
+    the middle of torch or numba code can be turned into another error, or leave torch's grad
+    mode switched off); `swarmcomm.runs.train` sets it to `swarmcomm.runs.stopping.check`.
+    """
 
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
+        self.stop_point: Callable[[], None] = _never_stop
         keep_large_blocks()
         self.device = resolve_device(config.device)
         self.rollout_device = resolve_device(config.rollout_device)
@@ -162,6 +175,7 @@ class Trainer:
                 action = (mean + std * noise).numpy()
             actions[t] = action
             obs, rewards[t], done, info = env.step(action)
+            self.stop_point()
         if not done.all():
             raise RuntimeError("episodes of all arenas must end together")
         episode = info["episode"]
@@ -219,6 +233,7 @@ class Trainer:
                 cfg.line_search_backtrack,
                 self.generator,
             )
+        self.stop_point()
         if cfg.critic == "central":  # one value per arena: its robots share the return
             returns = returns[:, ::n_agents]
         value_loss = fit_value(
@@ -279,6 +294,7 @@ class Trainer:
         start = time.perf_counter()
         rollout = self.collect()
         collected = time.perf_counter()
+        self.stop_point()
         metrics = self.update(rollout)
         done = time.perf_counter()
         self.iteration += 1

@@ -55,7 +55,17 @@ CURRENT_RUN: dict[str, str] = {}
 
 
 def run_cell(job: CellJob) -> str:
-    """Train (or resume) one cell; returns its run id. Runs inside a worker."""
+    """Train (or resume) one cell; returns its run id. Runs inside a worker.
+
+    A stop a signal asks for belongs to this cell: it stops this cell at its last checkpoint,
+    and the worker's next cell (this one resumed, say) starts with none. In a Ray task this
+    also turns the launcher's cancel (a SIGINT raised in the task) into that clean stop.
+    """
+    with stopping.handling(at_second=stopping.ignore):
+        return _train_cell(job)
+
+
+def _train_cell(job: CellJob) -> str:
     from swarmcomm.runs import train as runs_train  # torch: in workers, not in the readers
 
     def heartbeat(recorder_tags: Callable[[dict], None]):

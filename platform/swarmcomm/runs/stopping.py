@@ -1,11 +1,13 @@
 """Stopping cleanly on a signal: SIGTERM (``docker stop``, a scheduler's time limit, a
 preemption) or SIGINT (Ctrl-C).
 
-A process that trains calls `install` once, in its main thread. The first signal asks for a
-stop: a training loop that is computing (`interruptible`) stops at once, since nothing is
-being written then; one that is writing to the store stops right after the write (`check`). A
-second signal ends the process at once. A sweep's launcher only notes the request and stops
-its workers itself (`swarmcomm.runs.sweep`).
+A process that trains calls `install` once, in its main thread. The first signal only notes a
+stop; the training stops at its next stop point (`check`: after every simulation step, between
+the update's phases and after the store's writes), well under a second later. The handler never
+raises itself: an exception raised at an arbitrary point of torch or numba code can come out as
+another error (a ``SystemError``) or leave torch's grad mode off for the rest of the process. A
+second signal ends the process at once. A sweep's launcher only notes the request and stops its
+workers itself (`swarmcomm.runs.sweep`).
 """
 
 import contextlib
@@ -33,7 +35,6 @@ class SignalStop(Exception):
 
 
 _requested: list[int] = []  # the signals received, in order
-_computing = [False]
 
 
 def install(at_second: Callable[[int], None] | None = None) -> None:
@@ -45,8 +46,6 @@ def install(at_second: Callable[[int], None] | None = None) -> None:
         _requested.append(signum)
         if len(_requested) > 1:
             (at_second or _exit_now)(signum)
-        elif _computing[0]:
-            raise SignalStop(signum)
 
     for signum in SIGNALS:
         signal.signal(signum, handler)
@@ -87,14 +86,3 @@ def check() -> None:
     """Raise `SignalStop` if a stop was asked for."""
     if _requested:
         raise SignalStop(_requested[0])
-
-
-@contextlib.contextmanager
-def interruptible() -> Iterator[None]:
-    """A stretch of pure computation that a signal may cut short at once."""
-    check()
-    _computing[0] = True
-    try:
-        yield
-    finally:
-        _computing[0] = False

@@ -150,6 +150,7 @@ def _drive(
     """
     try:
         trainer = make_trainer()
+        trainer.stop_point = stopping.check  # a signal stops an iteration at its next safe point
         config = trainer.config
         recorder.set_tags(
             {
@@ -158,8 +159,7 @@ def _drive(
             }
         )
         while trainer.iteration < config.iterations:
-            with stopping.interruptible():  # a signal stops it at once: nothing is being written
-                metrics = trainer.iterate()
+            metrics = trainer.iterate()
             if trainer.iteration > logged_through:
                 recorder.log_metrics(metrics, step=trainer.iteration)
             recorder.set_tags({"iteration": str(trainer.iteration)})
