@@ -64,6 +64,15 @@ def test_a_signal_mid_iteration_stops_it_at_the_next_step_and_the_process_trains
     assert trainer.iteration == 1
 
 
+def test_a_stop_asked_for_between_two_cells_stops_the_next_and_one_during_a_cell_ends_with_it():
+    with stopping.handling(at_second=stopping.ignore):  # a worker, between cells
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)  # the handler runs in the main thread at the next bytecode
+        with stopping.handling(at_second=stopping.ignore):  # its next cell
+            assert stopping.requested() == signal.SIGTERM
+        assert stopping.requested() is None  # the cell it stopped took it along
+
+
 def env() -> dict[str, str]:
     """This test's environment (its store), for a child process."""
     return {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}

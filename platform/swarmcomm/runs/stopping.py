@@ -54,12 +54,18 @@ def install(at_second: Callable[[int], None] | None = None) -> None:
 @contextlib.contextmanager
 def handling(at_second: Callable[[int], None] | None = None) -> Iterator[None]:
     """`install` for a stretch of a program (the handlers before are restored after); in a
-    thread other than the main one, where signals cannot be handled, it does nothing."""
+    thread other than the main one, where signals cannot be handled, it does nothing.
+
+    A stop asked for before the stretch (a worker signalled between two cells) carries into
+    it; one asked for during it ends with it (a worker's next cell starts without it).
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     before = {signum: signal.getsignal(signum) for signum in SIGNALS}
+    pending = list(_requested)
     install(at_second)
+    _requested.extend(pending)
     try:
         yield
     finally:
