@@ -3,11 +3,12 @@ preemption) or SIGINT (Ctrl-C).
 
 A process that trains calls `install` once, in its main thread. The first signal only notes a
 stop; the training stops at its next stop point (`check`: after every simulation step, between
-the update's phases and after the store's writes), well under a second later. The handler never
-raises itself: an exception raised at an arbitrary point of torch or numba code can come out as
-another error (a ``SystemError``) or leave torch's grad mode off for the rest of the process. A
-second signal ends the process at once. A sweep's launcher only notes the request and stops its
-workers itself (`swarmcomm.runs.sweep`).
+the update's phases and after the store's writes), at most one update phase later (about a
+second on one core at the paper budget). The handler never raises itself: an exception raised
+at an arbitrary point of torch or numba code can come out as another error (a ``SystemError``)
+or leave torch's grad mode off for the rest of the process. A second signal ends the process
+at once. A sweep's launcher only notes the request and stops its workers itself
+(`swarmcomm.runs.sweep`).
 """
 
 import contextlib
