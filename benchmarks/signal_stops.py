@@ -34,16 +34,16 @@ def child(tracking_uri: str, protocol: str) -> None:
     config = TrainConfig.from_dict(
         {**budget("smoke"), "task": "edge", "protocol": protocol, "history": 2, **overrides}
     )
-    while True:
+    while True:  # each training handles its own stop, as a sweep worker's cell does
         try:
-            train.train(config, tracking_uri, "signal-stops")
+            with stopping.handling(at_second=stopping.ignore):
+                train.train(config, tracking_uri, "signal-stops")
             print("finished", flush=True)
         except stopping.SignalStop:
             print("clean", flush=True)
         except Exception as error:  # noqa: BLE001 - what this script counts
             lines = traceback.format_exc().replace("\n", " | ")
             print(f"other {type(error).__name__}: {lines[-1500:]}", flush=True)
-        stopping._requested.clear()  # the next training starts without the stop
 
 
 def main() -> None:

@@ -294,7 +294,6 @@ class Trainer:
         start = time.perf_counter()
         rollout = self.collect()
         collected = time.perf_counter()
-        self.stop_point()
         metrics = self.update(rollout)
         done = time.perf_counter()
         self.iteration += 1
