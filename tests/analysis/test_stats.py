@@ -62,6 +62,15 @@ def test_iqm_and_bootstrap_against_hand_computed_values():
     assert low < 49.5 < high and high - low < 20
 
 
+def test_the_iqm_bootstrap_is_the_percentile_interval_of_each_resamples_iqm():
+    """One call over all resamples gives exactly the interval of one IQM per resample."""
+    values = np.random.default_rng(3).normal(200.0, 40.0, size=8)
+    resamples = np.random.default_rng(0).choice(values, size=(2000, 8), replace=True)
+    each = np.array([iqm(sample) for sample in resamples])
+    expected = (np.quantile(each, 0.025), np.quantile(each, 0.975))
+    assert bootstrap_ci(values, iqm) == expected
+
+
 def test_final_values_and_performance():
     runs, histories = toy_store()
     finals = final_values(runs, histories, last=2)

@@ -76,22 +76,31 @@ def final_trend(
     return trend.dropna(subset=["value"])
 
 
-def iqm(values) -> float:
-    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end)."""
+def iqm(values, axis: int | None = None):
+    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end).
+
+    ``axis=None``: of all values, a float (nan if there are none); otherwise an array of the
+    IQMs along ``axis`` (``[n_boot, n]`` resamples, ``axis=1`` -> ``[n_boot]``)."""
     values = np.asarray(values, dtype=float)
+    if axis is not None:
+        return trim_mean(values, 0.25, axis=axis)
     return float(trim_mean(values, 0.25)) if len(values) else float("nan")
 
 
 def bootstrap_ci(
     values, statistic=np.mean, n_boot: int = 2000, level: float = 0.95, seed: int = 0
 ) -> tuple[float, float]:
-    """Percentile bootstrap confidence interval of ``statistic`` over ``values``."""
+    """Percentile bootstrap confidence interval of ``statistic`` over ``values``.
+
+    ``statistic(samples, axis=1)`` maps the ``[n_boot, n]`` resamples to their ``[n_boot]``
+    statistics in one call (``np.mean``, `iqm`): the same floats as one call per resample, in
+    a fraction of the time."""
     values = np.asarray(values, dtype=float)
     if len(values) == 0:
         return float("nan"), float("nan")
     rng = np.random.default_rng(seed)
     samples = rng.choice(values, size=(n_boot, len(values)), replace=True)
-    stats = np.array([statistic(s) for s in samples])
+    stats = np.asarray(statistic(samples, axis=1))
     alpha = (1 - level) / 2
     return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
 
