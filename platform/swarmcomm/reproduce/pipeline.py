@@ -84,9 +84,7 @@ def reproduce(
     supplements = [load_sweep(name, None, None, *placement) for name in options.supplements]
     ctx = Context(open_store(options.tracking_uri), options, spec, log)
     if options.train:
-        for grid in (sweep, *supplements):
-            log(f"[1/4] sweep {grid.name}: {len(unique_cells(grid))} cells")
-            train_grid(grid, options, show_sweep)
+        train_grids([sweep, *supplements], options, show_sweep, log)
     text = options.report.read_text() if options.report.exists() else spec.template
     runs = finished_only(sweep_runs(ctx.client, sweep, options.experiment))
     write_grid = keeps_record(ctx, text, "setup", runs, sweep.name)
@@ -134,21 +132,32 @@ def keeps_record(
     return False
 
 
-def train_grid(sweep: Sweep, options: Options, show_sweep: Callable | None) -> None:
+def train_grids(
+    sweeps: list[Sweep], options: Options, show_sweep: Callable | None, log: Callable[[str], None]
+) -> None:
+    """Each sweep in turn on one set of workers: a worker's start (imports, compiled kernels)
+    takes seconds, paid once instead of once per sweep."""
     from swarmcomm.runs.executors import make_executor
 
     executor = make_executor(
         options.backend, options.ray_address, options.workers, options.gpus_per_cell
     )
     try:
-        counts = run_sweep(
-            sweep, executor, options.tracking_uri, options.experiment, options.retries, show_sweep
-        )
+        for sweep in sweeps:
+            log(f"[1/4] sweep {sweep.name}: {len(unique_cells(sweep))} cells")
+            counts = run_sweep(
+                sweep,
+                executor,
+                options.tracking_uri,
+                options.experiment,
+                options.retries,
+                show_sweep,
+            )
+            if counts["failed"]:
+                # The report is still written from what finished; failed cells show as fewer seeds.
+                print(f"warning: {counts['failed']} cell(s) of {sweep.name} failed")
     finally:
         executor.shutdown()
-    if counts["failed"]:
-        # The report is still written from what finished; the failed cells show as fewer seeds.
-        print(f"warning: {counts['failed']} cell(s) of {sweep.name} failed")
 
 
 def evaluate_sizes(
