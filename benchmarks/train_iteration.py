@@ -11,6 +11,8 @@ for the batch the collection uses. It counts the operations one update dispatche
 each (views aside) is a kernel launch, which bounds how fast the update can be there.
 ``--processes N`` runs N trainers at once (as N sweep workers sharing the machine and its GPU)
 and reports their total rate and what it means for the paper grid at the ``paper`` budget.
+On a CPU it also counts the update's matrix-product FLOPs and says how long they alone take
+at the core's rate on a large product: the floor of the update's time without fewer FLOPs.
 ``--json`` ends the output with one line of the figures (seconds per iteration and its parts),
 as `versus.py` reads them to compare two commits.
 """
@@ -30,6 +32,7 @@ from collections import Counter  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch.utils._python_dispatch import TorchDispatchMode  # noqa: E402
+from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
 import swarmcomm.learn.policy as policy_module  # noqa: E402
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
@@ -135,6 +138,41 @@ def report_ops(counts: Counter[str], device: torch.device) -> None:
         f"  at 5-10 us of host time per launch, the update takes at least "
         f"{total * 5e-6 * 1e3:.0f}-{total * 10e-6 * 1e3:.0f} ms on any GPU (counted on "
         f"{device.type})"
+    )
+
+
+def count_update_flops(config: TrainConfig) -> float:
+    """Floating-point operations of the matrix products in one update (after one warm-up
+    iteration), forward and backward: torch's FLOP counter, which counts the products only."""
+    trainer = Trainer(config)
+    trainer.iterate()
+    rollout = trainer.collect()
+    counter = FlopCounterMode(display=False)
+    with counter:
+        trainer.update(rollout)
+    return float(counter.get_total_flops())
+
+
+def gemm_rate(size: int = 1024, repeats: int = 10) -> float:
+    """This core's float32 rate on one large square matrix product, in FLOP/s."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    a @ b
+    start = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * size**3 * repeats / (time.perf_counter() - start)
+
+
+def report_flops(flops: float, update_s: float, device: torch.device) -> None:
+    """How far the update is from what its matrix products alone take at the GEMM rate."""
+    if device.type != "cpu":
+        return
+    rate = gemm_rate()
+    floor = flops / rate
+    print(
+        f"matrix products in one update: {flops / 1e9:.1f} GFLOP; at this core's "
+        f"{rate / 1e9:.0f} GFLOP/s (a 1024^3 product) they alone take {floor:.2f} s, "
+        f"{floor / update_s:.0%} of the update's {update_s:.2f} s"
     )
 
 
@@ -267,6 +305,7 @@ def main() -> None:
             print(json.dumps({k: v for k, v in figures.items() if k != "robot_steps_per_s"}))
             return
         report_ops(count_update_ops(config), learner)
+        report_flops(count_update_flops(config), result["update"], learner)
         return
     results = measure_parallel(config, args.iterations, args.processes)
     rate = sum(r["robot_steps_per_s"] for r in results)
