@@ -106,25 +106,28 @@ class OpCounter(TorchDispatchMode):
         return counted
 
 
-def count_update_ops(config: TrainConfig) -> Counter[str]:
+def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device,
     with Adam multi-tensor and the tanh layers as they run on CUDA (not in the CPU's sigmoid
-    form), so that a CPU machine counts what a GPU would launch."""
+    form), so that a CPU machine counts what a GPU would launch; and the floating-point
+    operations of its matrix products, forward and backward (torch's FLOP counter, which
+    counts the products only)."""
     trainer = Trainer(config)
     trainer.iterate()
     for group in trainer.optimizer.param_groups:
         group["foreach"] = True
     rollout = trainer.collect()
     counter = OpCounter()
+    flops = FlopCounterMode(display=False)
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
     sigmoid_form = policy_module.SIGMOID_FORM_ON_CPU
     policy_module.SIGMOID_FORM_ON_CPU = False  # a GPU runs the tanh layers as they are
     try:
-        with parts_wrapped(counter.wrap, labels), counter:
+        with parts_wrapped(counter.wrap, labels), counter, flops:
             trainer.update(rollout)
     finally:
         policy_module.SIGMOID_FORM_ON_CPU = sigmoid_form
-    return counter.counts
+    return counter.counts, float(flops.get_total_flops())
 
 
 def report_ops(counts: Counter[str], device: torch.device) -> None:
@@ -139,18 +142,6 @@ def report_ops(counts: Counter[str], device: torch.device) -> None:
         f"{total * 5e-6 * 1e3:.0f}-{total * 10e-6 * 1e3:.0f} ms on any GPU (counted on "
         f"{device.type})"
     )
-
-
-def count_update_flops(config: TrainConfig) -> float:
-    """Floating-point operations of the matrix products in one update (after one warm-up
-    iteration), forward and backward: torch's FLOP counter, which counts the products only."""
-    trainer = Trainer(config)
-    trainer.iterate()
-    rollout = trainer.collect()
-    counter = FlopCounterMode(display=False)
-    with counter:
-        trainer.update(rollout)
-    return float(counter.get_total_flops())
 
 
 def gemm_rate(size: int = 1024, repeats: int = 10) -> float:
@@ -304,8 +295,9 @@ def main() -> None:
             figures = {"iteration": result["collection"] + result["update"], **result}
             print(json.dumps({k: v for k, v in figures.items() if k != "robot_steps_per_s"}))
             return
-        report_ops(count_update_ops(config), learner)
-        report_flops(count_update_flops(config), result["update"], learner)
+        counts, flops = count_update(config)
+        report_ops(counts, learner)
+        report_flops(flops, result["update"], learner)
         return
     results = measure_parallel(config, args.iterations, args.processes)
     rate = sum(r["robot_steps_per_s"] for r in results)
