@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 
@@ -95,3 +96,52 @@ def test_output_cut_short_by_its_reader_ends_without_a_traceback():
     errors = listing.stderr.read()
     assert listing.wait(timeout=120) == 141, errors
     assert "Traceback" not in errors and "BrokenPipe" not in errors, errors
+
+
+HEAVY = ("numba", "scipy", "torch", "mlflow")
+
+
+def _modules_after(*args: str) -> tuple[int, list[str]]:
+    """``platform ARGS``'s exit code in a fresh interpreter, and which of `HEAVY` it imported."""
+    code = (
+        "import sys\nfrom swarmcomm.cli import main\n"
+        "try:\n    rc = main(sys.argv[1:])\nexcept SystemExit as exit:\n    rc = exit.code\n"
+        f"print(rc, *sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
+    )
+    rc, *loaded = out.stdout.splitlines()[-1].split()  # after the help text, if any
+    return int(rc), loaded
+
+
+def test_help_and_a_misspelt_sweep_answer_without_loading_the_simulator():
+    """``platform --help`` and ``platform sweep NAME`` with a wrong name read no registry of
+    tasks or protocols and no store: they took about 5 s when the parser loaded the simulator
+    (numba, scipy) to list the task names, and the sweep command imported MLflow first."""
+    assert _modules_after("--help") == (0, [])
+    assert _modules_after("sweep", "nope", "--dry-run") == (2, [])
+    rc, loaded = _modules_after("demo", "--task", "nope")  # a checked name loads the registry
+    assert rc == 2 and "numba" in loaded
+
+
+def test_a_broken_plugin_is_one_line_when_a_task_name_is_checked(tmp_path):
+    """An installed plugin that fails to import is reported when the registry is first read,
+    here by checking ``--task``, as one line and exit code 2."""
+    dist = tmp_path / "broken_plugin-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-plugin\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[swarmcomm.tasks]\nbroken = no_such_module:Task\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    out = subprocess.run(
+        [sys.executable, "-m", "swarmcomm.cli", "demo", "--task", "edge"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip().splitlines() == [
+        "platform: error: plugin 'broken' (swarmcomm.tasks = 'no_such_module:Task') failed to "
+        "load: ModuleNotFoundError: No module named 'no_such_module'"
+    ]

@@ -11,23 +11,35 @@ import os
 import sys
 
 from swarmcomm.cli import archives, demo, reproduce, servers, sweeps, training, tune
+from swarmcomm.cli.options import LazyChoices
 from swarmcomm.plugins import PluginError
-from swarmcomm.protocols import available_protocols
 from swarmcomm.runs.stopping import SignalStop
-from swarmcomm.tasks import available_tasks
 
 # In the order `platform --help` lists them.
 COMMANDS = (demo, sweeps, training, archives, tune, reproduce, servers)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The parser of every command; loads the installed plugins (their tasks are choices)."""
+    """The parser of every command. The registered tasks and protocols (the installed plugins'
+    among them) are choices, loaded when a value is checked or listed in a help text."""
     parser = argparse.ArgumentParser(prog="platform", description="The ``platform`` command.")
-    tasks, protocols = sorted(available_tasks()), list(available_protocols())
+    tasks, protocols = LazyChoices(_task_names), LazyChoices(_protocol_names)
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
         module.register(sub, tasks, protocols)
     return parser
+
+
+def _task_names() -> list[str]:
+    from swarmcomm.tasks import available_tasks
+
+    return sorted(available_tasks())
+
+
+def _protocol_names() -> list[str]:
+    from swarmcomm.protocols import available_protocols
+
+    return list(available_protocols())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,11 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     (one line on stderr), a stopped command's own code (130 for Ctrl-C, 143 for SIGTERM), and
     141 when the reader of its output went away (``platform list | head``)."""
     try:
-        parser = build_parser()
-    except PluginError as error:
+        args = build_parser().parse_args(argv)
+    except PluginError as error:  # a broken plugin, met while checking a task or protocol
         print(f"platform: error: {error}", file=sys.stderr)
         return 2
-    args = parser.parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, PluginError) as error:

@@ -1,12 +1,13 @@
 """``platform archive`` and ``import``: runs as portable files, and back into a store."""
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 
 from swarmcomm.cli.options import add_store, add_sweep_selection, add_tracking_uri
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     archive = sub.add_parser(
         "archive", help="write finished runs as portable files, one per run key"
     )

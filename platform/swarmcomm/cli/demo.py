@@ -2,21 +2,23 @@
 or a trained policy."""
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 
-from swarmcomm.cli.options import add_tracking_uri, positive_int
-from swarmcomm.env import EnvConfig, SwarmEnv, make_env
-from swarmcomm.learn.play import mean_actions, play, smooth_random
-from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
-from swarmcomm.render import write_gif
+from swarmcomm.cli.options import (
+    LazyChoices,
+    add_tracking_uri,
+    controller_names,
+    one_of,
+    positive_int,
+)
 from swarmcomm.runs.paths import results_dir
-from swarmcomm.tasks import get_task
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     demo = sub.add_parser("demo", help="write a GIF of one episode to results/")
-    demo.add_argument("--task", default="edge", choices=tasks)
-    demo.add_argument("--protocol", choices=protocols, help="default: the task's own")
+    demo.add_argument("--task", default="edge", **one_of(tasks, "TASK"))
+    demo.add_argument("--protocol", **one_of(protocols, "PROTOCOL", "default: the task's own"))
     demo.add_argument("--history", type=positive_int, default=2)
     demo.add_argument("--agents", type=int, default=10)
     demo.add_argument("--seed", type=int, default=0)
@@ -32,15 +34,21 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
     add_tracking_uri(demo, help="with --run (default: results/mlflow.db)")
     demo.add_argument(
         "--controller",
-        choices=["random", *SCRIPTED_CONTROLLERS],
         default="random",
-        help="without --checkpoint: smooth random commands, or a scripted controller "
-        "(chain: the link task's chain builder)",
+        **one_of(
+            LazyChoices(controller_names),
+            "NAME",
+            "without --checkpoint: smooth random commands, or a scripted controller "
+            "(chain: the link task's chain builder)",
+        ),
     )
     demo.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from swarmcomm.learn.play import play
+    from swarmcomm.render import write_gif
+
     env, act, driver = demo_setup(args)
     episode = play(env, act, args.steps, render_every=args.every, size=args.size)
     name = f"{env.config.task}-{env.config.protocol}-seed{args.seed}"
@@ -57,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
 
 def demo_setup(args: argparse.Namespace):
     """The demo's arena, its controller and the controller's name in words."""
+    from swarmcomm.env import EnvConfig, SwarmEnv, make_env
+    from swarmcomm.learn.play import mean_actions, smooth_random
+    from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
+    from swarmcomm.tasks import get_task
+
     if args.checkpoint and args.run:
         raise ValueError("give --checkpoint PATH or --run RUN_ID, not both")
     if args.checkpoint or args.run:

@@ -3,11 +3,56 @@
 import argparse
 import dataclasses
 import types
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import get_type_hints
 
 from swarmcomm.learn import BUDGETS, TrainConfig
 from swarmcomm.learn.config import field_docs
 from swarmcomm.learn.devices import PLACEMENT_FIELDS, check_device_name
+
+
+class LazyChoices(Sequence[str]):
+    """The names of a registry as an argument's ``choices``, read on first use.
+
+    Reading a registry imports its modules and the installed plugins (for the tasks and
+    protocols: the simulator, numba and scipy, about 2 s), so the parser defers it to the first
+    check of a given value or the first help text that lists the names: ``platform --help`` and
+    ``platform status`` never pay for it."""
+
+    def __init__(self, names: Callable[[], Iterable[str]]):
+        self._load = names
+        self._names: list[str] | None = None
+
+    def _loaded(self) -> list[str]:
+        if self._names is None:
+            self._names = list(self._load())
+        return self._names
+
+    def __getitem__(self, index):
+        return self._loaded()[index]
+
+    def __len__(self) -> int:
+        return len(self._loaded())
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._loaded())
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._loaded()
+
+
+def one_of(names: LazyChoices, metavar: str, help: str | None = None) -> dict:
+    """``add_argument`` keywords for a value among a registry's ``names``. Its help lists them
+    when shown; the metavar cannot, as argparse formats it when the argument is added."""
+    listed = "one of: %(choices)s"
+    return {"choices": names, "metavar": metavar, "help": f"{help}; {listed}" if help else listed}
+
+
+def controller_names() -> list[str]:
+    """``random`` and the registered scripted controllers (`SCRIPTED_CONTROLLERS`)."""
+    from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
+
+    return ["random", *SCRIPTED_CONTROLLERS]
 
 
 def positive_int(text: str) -> int:
@@ -125,6 +170,8 @@ def add_config_fields(
         kind = hints[field.name]
         if kind is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help)
+        elif isinstance(choices.get(field.name), LazyChoices):
+            group.add_argument(flag, **one_of(choices[field.name], field.name.upper(), help))
         elif field.name in choices:
             group.add_argument(flag, choices=choices[field.name], help=help)
         else:

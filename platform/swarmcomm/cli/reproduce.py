@@ -3,6 +3,7 @@
 import argparse
 import importlib
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from swarmcomm.cli.options import (
@@ -17,7 +18,7 @@ from swarmcomm.cli.options import (
 from swarmcomm.cli.progress import make_sweep_display
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     reproduce = sub.add_parser(
         "reproduce", help="the paper's grid: sweeps, swarm-size evaluations, figures, report"
     )

@@ -2,6 +2,7 @@
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from swarmcomm.cli.options import (
@@ -11,12 +12,10 @@ from swarmcomm.cli.options import (
     add_sweep_selection,
 )
 from swarmcomm.cli.progress import make_sweep_display
-from swarmcomm.protocols import available_protocols
 from swarmcomm.runs.paths import results_dir
-from swarmcomm.tasks import available_tasks
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     listing = sub.add_parser("list", help="show the tasks and protocols")
     listing.set_defaults(func=run_list)
 
@@ -48,11 +47,7 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    from swarmcomm.runs.cell_states import cell_states
-    from swarmcomm.runs.executors import make_executor
     from swarmcomm.runs.registry import load_sweep, unique_cells
-    from swarmcomm.runs.sweep import run_sweep
-    from swarmcomm.runs.tracking import open_store
 
     sweep = load_sweep(args.name, args.seeds, args.budget, args.device, args.rollout_device)
     cells = unique_cells(sweep)
@@ -61,6 +56,11 @@ def run_sweep(args: argparse.Namespace) -> int:
         for cell in cells:
             print(f"  {cell.sweep:14s} {cell.variant:10s} seed {cell.seed}  key {cell.key}")
         return 0
+    from swarmcomm.runs.cell_states import cell_states
+    from swarmcomm.runs.executors import make_executor
+    from swarmcomm.runs.sweep import run_sweep
+    from swarmcomm.runs.tracking import open_store
+
     executor = make_executor(args.backend, args.ray_address, args.workers, args.gpus_per_cell)
     try:
         with make_sweep_display(len(cells)) as show:
@@ -170,7 +170,9 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def run_list(args: argparse.Namespace) -> int:
+    from swarmcomm.protocols import available_protocols
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
+    from swarmcomm.tasks import available_tasks
 
     sweeps = list_sweeps()
     tasks, protocols = available_tasks(), available_protocols()

@@ -2,9 +2,11 @@
 
 import argparse
 import contextlib
+from collections.abc import Sequence
 from pathlib import Path
 
 from swarmcomm.cli.options import (
+    LazyChoices,
     add_budget,
     add_config_fields,
     add_experiment,
@@ -12,17 +14,17 @@ from swarmcomm.cli.options import (
     add_tracking_uri,
     agents_list,
     config_overrides,
+    controller_names,
+    one_of,
     positive_int,
 )
 from swarmcomm.cli.progress import make_progress, progress_bar
 from swarmcomm.learn.config import CRITICS
-from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
 from swarmcomm.runs import stopping
 from swarmcomm.runs.stopping import SignalStop
-from swarmcomm.tasks import get_task
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     train = sub.add_parser("train", help="train a shared TRPO policy, tracked in MLflow")
     add_budget(train, help="iterations and batch profile (flags override it)")
     add_tracking_uri(train)
@@ -32,7 +34,6 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
     add_config_fields(train, {"task": tasks, "protocol": protocols, "critic": list(CRITICS)})
     train.set_defaults(func=run_train)
 
-    controllers = ["random", *SCRIPTED_CONTROLLERS]
     evaluate = sub.add_parser(
         "evaluate", help="a trained policy, a policy file or a baseline controller on swarm sizes"
     )
@@ -40,12 +41,15 @@ def register(sub, tasks: list[str], protocols: list[str]) -> None:
     evaluate.add_argument("--checkpoint", metavar="PATH", help="a policy file instead of a run")
     evaluate.add_argument(
         "--controller",
-        choices=controllers,
-        help="a baseline instead: uniformly random commands, or a scripted controller "
-        "(chain: the link task's chain builder)",
+        **one_of(
+            LazyChoices(controller_names),
+            "NAME",
+            "a baseline instead: uniformly random commands, or a scripted controller "
+            "(chain: the link task's chain builder)",
+        ),
     )
-    evaluate.add_argument("--task", default="link", choices=tasks, help="for --controller")
-    evaluate.add_argument("--protocol", choices=protocols, help="for --controller")
+    evaluate.add_argument("--task", default="link", **one_of(tasks, "TASK", "for --controller"))
+    evaluate.add_argument("--protocol", **one_of(protocols, "PROTOCOL", "for --controller"))
     evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
     evaluate.add_argument("--episodes", type=positive_int, default=10)
     evaluate.add_argument("--seed", type=int, default=12345, help="placements of the episodes")
@@ -130,6 +134,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         config, policy = load_policy_file(Path(args.checkpoint))
         rows = [evaluate_policy(policy, config, n, args.episodes, args.seed) for n in agents]
     else:
+        from swarmcomm.tasks import get_task
+
         protocol = args.protocol or get_task(args.task).default_protocol
         config = TrainConfig(task=args.task, protocol=protocol)
         if args.controller == "random":

@@ -2,15 +2,16 @@
 
 import argparse
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
-from swarmcomm.cli.options import add_budget, add_tracking_uri, device_name, positive_int
+from swarmcomm.cli.options import add_budget, add_tracking_uri, device_name, one_of, positive_int
 
 
-def register(sub, tasks: list[str], protocols: list[str]) -> None:
+def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     tune = sub.add_parser("tune", help="Optuna over the TRPO hyperparameters")
-    tune.add_argument("task", choices=tasks)
-    tune.add_argument("--protocol", required=True, choices=protocols)
+    tune.add_argument("task", **one_of(tasks, "task"))
+    tune.add_argument("--protocol", required=True, **one_of(protocols, "PROTOCOL"))
     tune.add_argument("--history", type=positive_int, default=2)
     tune.add_argument("--trials", type=positive_int, default=20)
     tune.add_argument(

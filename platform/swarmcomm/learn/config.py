@@ -4,9 +4,12 @@ import ast
 import inspect
 from dataclasses import asdict, dataclass, fields, replace
 from functools import cache
+from typing import TYPE_CHECKING
 
-from swarmcomm.env import EnvConfig
 from swarmcomm.learn.devices import check_device_name
+
+if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on first use
+    from swarmcomm.env import EnvConfig
 
 CRITICS = ("local", "central")
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
@@ -151,7 +154,9 @@ class TrainConfig:
 
     def env_config(
         self, n_envs: int | None = None, n_agents: int | None = None, seed: int | None = None
-    ) -> EnvConfig:
+    ) -> "EnvConfig":
+        from swarmcomm.env import EnvConfig
+
         return EnvConfig(
             task=self.task,
             protocol=self.protocol,
