@@ -1,4 +1,5 @@
 import os
+import re
 import subprocess
 import sys
 
@@ -145,3 +146,16 @@ def test_a_broken_plugin_is_one_line_when_a_task_name_is_checked(tmp_path):
         "platform: error: plugin 'broken' (swarmcomm.tasks = 'no_such_module:Task') failed to "
         "load: ModuleNotFoundError: No module named 'no_such_module'"
     ]
+
+
+def test_the_help_lists_every_task_and_protocol_name_whole(capsys, monkeypatch):
+    """Where a help text lists the names (``one of: ...``), none is broken at its hyphen
+    across two lines (``2dsp-`` / ``nopath``), so each can be read and copied as it is."""
+    from swarmcomm.protocols import available_protocols
+    from swarmcomm.tasks import available_tasks
+
+    monkeypatch.setenv("COLUMNS", "80")
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    words = set(re.split(r"[\s,;:()]+", capsys.readouterr().out))
+    assert {*available_tasks(), *available_protocols()} <= words

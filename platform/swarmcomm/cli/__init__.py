@@ -6,12 +6,11 @@ those modules, so a new command is one new module and one line here. Options sev
 share are defined once, in `swarmcomm.cli.options`.
 """
 
-import argparse
 import os
 import sys
 
 from swarmcomm.cli import archives, demo, reproduce, servers, sweeps, training, tune
-from swarmcomm.cli.options import LazyChoices
+from swarmcomm.cli.options import LazyChoices, Parser, protocol_names, task_names
 from swarmcomm.plugins import PluginError
 from swarmcomm.runs.stopping import SignalStop
 
@@ -19,27 +18,15 @@ from swarmcomm.runs.stopping import SignalStop
 COMMANDS = (demo, sweeps, training, archives, tune, reproduce, servers)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> Parser:
     """The parser of every command. The registered tasks and protocols (the installed plugins'
     among them) are choices, loaded when a value is checked or listed in a help text."""
-    parser = argparse.ArgumentParser(prog="platform", description="The ``platform`` command.")
-    tasks, protocols = LazyChoices(_task_names), LazyChoices(_protocol_names)
+    parser = Parser(prog="platform", description="The ``platform`` command.")
+    tasks, protocols = LazyChoices(task_names), LazyChoices(protocol_names)
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
         module.register(sub, tasks, protocols)
     return parser
-
-
-def _task_names() -> list[str]:
-    from swarmcomm.tasks import available_tasks
-
-    return sorted(available_tasks())
-
-
-def _protocol_names() -> list[str]:
-    from swarmcomm.protocols import available_protocols
-
-    return list(available_protocols())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,6 +2,7 @@
 
 import argparse
 import dataclasses
+import textwrap
 import types
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import get_type_hints
@@ -16,8 +17,8 @@ class LazyChoices(Sequence[str]):
 
     Reading a registry imports its modules and the installed plugins (for the tasks and
     protocols: the simulator, numba and scipy, about 2 s), so the parser defers it to the first
-    check of a given value or the first help text that lists the names: ``platform --help`` and
-    ``platform status`` never pay for it."""
+    check of a given value or the first help text that lists the names: ``platform --help``
+    and the commands that take no such name never load them."""
 
     def __init__(self, names: Callable[[], Iterable[str]]):
         self._load = names
@@ -28,7 +29,7 @@ class LazyChoices(Sequence[str]):
             self._names = list(self._load())
         return self._names
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: int) -> str:
         return self._loaded()[index]
 
     def __len__(self) -> int:
@@ -41,11 +42,42 @@ class LazyChoices(Sequence[str]):
         return name in self._loaded()
 
 
-def one_of(names: LazyChoices, metavar: str, help: str | None = None) -> dict:
-    """``add_argument`` keywords for a value among a registry's ``names``. Its help lists them
-    when shown; the metavar cannot, as argparse formats it when the argument is added."""
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help, with lines broken at spaces only: a name such as ``2dsp-nopath``
+    stays whole where a help text lists it."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser with `HelpFormatter`; the parsers of its sub-commands are of this
+    class too (``add_subparsers`` makes them of its parser's class)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
+def one_of(names: Sequence[str], metavar: str, help: str | None = None) -> dict:
+    """``add_argument`` keywords for a value among ``names`` (a `LazyChoices`). Its help lists
+    them when shown; the metavar cannot, as argparse formats it when the argument is added."""
     listed = "one of: %(choices)s"
     return {"choices": names, "metavar": metavar, "help": f"{help}; {listed}" if help else listed}
+
+
+def task_names() -> list[str]:
+    """The registered tasks (the installed plugins' among them), sorted."""
+    from swarmcomm.tasks import available_tasks
+
+    return sorted(available_tasks())
+
+
+def protocol_names() -> list[str]:
+    """The registered protocols, the built-in ones in the paper's order."""
+    from swarmcomm.protocols import available_protocols
+
+    return list(available_protocols())
 
 
 def controller_names() -> list[str]:
@@ -152,11 +184,12 @@ def add_backend(parser: argparse.ArgumentParser) -> None:
 
 
 def add_config_fields(
-    parser: argparse.ArgumentParser, choices: dict[str, list[str]], skip: tuple[str, ...] = ()
+    parser: argparse.ArgumentParser, choices: dict[str, Sequence[str]], skip: tuple[str, ...] = ()
 ) -> None:
     """One flag per `TrainConfig` field (``n_envs`` -> ``--n-envs``), typed by the field and
     described by its documentation; none has a default, so an absent flag leaves the field to
-    the budget or to TrainConfig. ``choices`` restricts named fields (task, protocol)."""
+    the budget or to TrainConfig. ``choices`` restricts named fields (task, protocol, critic)
+    to the names its help lists."""
     group = parser.add_argument_group(
         "config", "TrainConfig fields (default: the budget's value, else the one shown)"
     )
@@ -170,10 +203,8 @@ def add_config_fields(
         kind = hints[field.name]
         if kind is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help)
-        elif isinstance(choices.get(field.name), LazyChoices):
-            group.add_argument(flag, **one_of(choices[field.name], field.name.upper(), help))
         elif field.name in choices:
-            group.add_argument(flag, choices=choices[field.name], help=help)
+            group.add_argument(flag, **one_of(choices[field.name], field.name.upper(), help))
         else:
             group.add_argument(flag, type=_flag_type(field.name, kind), help=help)
 
