@@ -156,6 +156,15 @@ def test_a_signal_stops_a_sweep_cleanly_and_the_next_one_resumes_at_once(
     why = {r.data.tags["run_key"]: r.data.tags.get("failure_reason") for r in stopped}
     assert {r.info.status for r in stopped} == {"KILLED"}, why
     assert {r.data.tags["stopped_by"] for r in stopped} == {signal.Signals(signum).name}
+    status = subprocess.run(
+        [sys.executable, "-m", "swarmcomm.cli", "status", "slow"],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    summary = status.stdout.splitlines()[-1]
+    assert summary.startswith("finished 0  running 0  stopped 2  failed 0"), status.stdout
     client = client_for(store)
     for run in stopped:  # as if the next sweep ran in a new container, under a new host name
         client.set_tag(run.info.run_id, HOST_TAG, "an-old-container")

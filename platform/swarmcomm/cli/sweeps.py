@@ -83,7 +83,7 @@ def run_sweep(args: argparse.Namespace) -> int:
 
 
 def run_status(args: argparse.Namespace) -> int:
-    from swarmcomm.runs.cell_states import cell_states
+    from swarmcomm.runs.cell_states import STATUSES, cell_states
     from swarmcomm.runs.registry import unique_cells
     from swarmcomm.runs.tracking import open_store
 
@@ -105,10 +105,7 @@ def run_status(args: argparse.Namespace) -> int:
             f"{cell.sweep:14s} {cell.variant:10s} {cell.seed:4d}  {st.status:9s} "
             f"{st.iterations:5d} {ret:>10s}  {st.run_id or ''}{origin}"
         )
-    counts = {
-        s: sum(1 for c in cells if states[c.key].status == s)
-        for s in ("finished", "running", "failed", "dead", "pending")
-    }
+    counts = {s: sum(1 for c in cells if states[c.key].status == s) for s in STATUSES}
     print("  ".join(f"{k} {v}" for k, v in counts.items()))
     archived = sum(
         1 for c in cells if states[c.key].imported_from and states[c.key].status == "finished"

@@ -18,13 +18,14 @@ REASON_TAG = "failure_reason"
 IMPORTED_FROM_TAG = "imported_from"  # set on a run recreated from an archive (`runs.archive`)
 CONTINUED_FROM_TAG = "continued_from"  # the shorter run a run continued (`shorter_run`)
 NEVER_STARTED_TAG = "never_started"  # a FAILED run recording a cell that failed before its run
+STATUSES = ("finished", "running", "stopped", "failed", "dead", "pending")  # of `CellState`
 
 
 @dataclass
 class CellState:
     """What the store says about one cell."""
 
-    status: str  # finished | running | stopped | failed | dead | pending
+    status: str  # one of STATUSES
     run_id: str | None = None
     attempts: int = 0
     iterations: int = 0
