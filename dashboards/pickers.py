@@ -21,7 +21,7 @@ from swarmcomm.runs.registry import (
 from swarmcomm.runs.tracking import default_tracking_uri, open_store
 from swarmcomm.tasks import Metric, get_task
 
-NOT_RUN = " (not run yet)"
+NOT_RUN = " (not launched by name)"  # its cells may still be finished, by another sweep
 LIVE_EVERY_S = 5.0  # refresh period of a page while its sweep has running cells
 
 

@@ -10,7 +10,11 @@ from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep
 
 def show(uri: str) -> None:
     st.header("Sweeps")
-    st.caption("Every sweep invocation recorded in the store, then the experiment files not run.")
+    st.caption(
+        "Every sweep invocation recorded in the store, then the experiment files not launched "
+        "by name: their cells count as finished where another sweep trained them (edge-obs's "
+        "in paper's)."
+    )
     options = choices(uri)
     tables = {label: sweep_runs(client(uri), sweep) for label, sweep in options.items()}
     every = live_every(pd.concat(tables.values()), "live_sweeps") if tables else None
