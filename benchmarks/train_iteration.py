@@ -14,7 +14,9 @@ and reports their total rate and what it means for the paper grid at the ``paper
 On a CPU it also counts the update's matrix-product FLOPs and says how long they alone take
 at the core's rate on a large product: the floor of the update's time without fewer FLOPs.
 ``--json`` ends the output with one line of the figures (seconds per iteration and its parts),
-as `versus.py` reads them to compare two commits.
+as `versus.py` reads them to compare two commits. ``--profile`` adds torch's profile of one
+update on the CPU: the operations with the most self time, and that time by kind (matrix
+products, activations, the optimizer, copies and gathers, the rest).
 """
 
 import argparse
@@ -154,6 +156,39 @@ def gemm_rate(size: int = 1024, repeats: int = 10) -> float:
     return 2 * size**3 * repeats / (time.perf_counter() - start)
 
 
+OP_KINDS = {  # aten operator -> kind, for `report_profile`
+    "matrix products": ("mm", "addmm", "bmm", "addmv", "mv", "dot"),
+    "tanh / sigmoid": ("tanh", "tanh_backward", "sigmoid", "sigmoid_backward"),
+    "copies, gathers, joins": ("copy_", "index_select", "cat", "_to_copy", "clone", "contiguous"),
+    "reductions": ("sum", "mean", "var", "std"),
+}
+
+
+def report_profile(config: TrainConfig, rows: int = 15) -> None:
+    """Where one update's time goes by operator (torch's profiler, after one warm-up iteration):
+    the ``rows`` operators with the most self time, then the self time by kind."""
+    from torch.profiler import ProfilerActivity, profile
+
+    trainer = Trainer(config)
+    trainer.iterate()
+    rollout = trainer.collect()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        trainer.update(rollout)
+    events = prof.key_averages()
+    print(events.table(sort_by="self_cpu_time_total", row_limit=rows))
+    kind_of = {f"aten::{op}": kind for kind, ops in OP_KINDS.items() for op in ops}
+    by_kind: Counter[str] = Counter()
+    for event in events:
+        if event.key.startswith("Optimizer."):
+            by_kind["optimizer (Adam, own time)"] += event.self_cpu_time_total
+        else:
+            by_kind[kind_of.get(event.key, "other operators")] += event.self_cpu_time_total
+    total = sum(by_kind.values())
+    print(f"one update's self time by kind (profiled, {total / 1e6:.2f} s in all):")
+    for kind, us in by_kind.most_common():
+        print(f"  {kind:28s} {us / 1e6:6.3f} s  {us / total:4.0%}")
+
+
 def report_flops(flops: float, update_s: float, device: torch.device) -> None:
     """How far the update is from what its matrix products alone take at the GEMM rate."""
     if device.type != "cpu":
@@ -266,6 +301,7 @@ def main() -> None:
     parser.add_argument("--rollout-device", default="cpu", help="collection inference's")
     parser.add_argument("--processes", type=int, default=1, help="trainers at once")
     parser.add_argument("--json", action="store_true", help="end with the figures as JSON")
+    parser.add_argument("--profile", action="store_true", help="one update by operator (CPU)")
     args = parser.parse_args()
 
     config = TrainConfig(
@@ -298,6 +334,8 @@ def main() -> None:
         counts, flops = count_update(config)
         report_ops(counts, learner)
         report_flops(flops, result["update"], learner)
+        if args.profile and learner.type == "cpu":
+            report_profile(config)
         return
     results = measure_parallel(config, args.iterations, args.processes)
     rate = sum(r["robot_steps_per_s"] for r in results)
