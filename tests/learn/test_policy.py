@@ -65,3 +65,32 @@ def test_trajectories_in_pieces_without_autograd_equal_one_piece():
     for samples in (30, 100, 450, 10**9):  # one step, several steps, an uneven last piece
         with patch("swarmcomm.learn.policy.PIECE_SAMPLES", samples), torch.no_grad():
             assert torch.equal(net.forward_trajectories(pairs), whole)
+
+
+def test_the_trajectory_distribution_keeps_its_scale_in_memory_with_the_same_floats():
+    """The update takes logs of the scale element by element (log-densities, entropy, KL), which
+    over a broadcast view of the two stds ran ten times slower; held in memory, the densities,
+    the KL and every gradient are those of the broadcast scale, bit for bit."""
+    torch.manual_seed(0)
+    policy = HistoryPolicy(history=2, pair_dim=43)
+    with torch.no_grad():
+        policy.log_std.copy_(torch.tensor([-0.3, 0.2]))
+    pairs, actions = torch.randn(40, 12, 43), torch.randn(40, 12, 2)
+    dist = policy.trajectory_distribution(pairs)
+    assert dist.scale.is_contiguous()
+    broadcast = torch.distributions.Normal(
+        dist.loc, policy.log_std.exp().expand_as(dist.loc), validate_args=False
+    )
+    old = torch.distributions.Normal(dist.loc.detach() + 0.01, dist.scale.detach() * 1.1)
+    values = []
+    for d in (dist, broadcast):
+        objective = (
+            d.log_prob(actions).sum(-1).mean()
+            + d.entropy().sum(-1).mean()
+            + torch.distributions.kl_divergence(old, d).sum(-1).mean()
+        )
+        grads = torch.autograd.grad(objective, list(policy.parameters()), retain_graph=True)
+        values.append((objective, grads))
+    (mine, my_grads), (theirs, their_grads) = values
+    assert torch.equal(mine, theirs)
+    assert all(torch.equal(a, b) for a, b in zip(my_grads, their_grads, strict=True))

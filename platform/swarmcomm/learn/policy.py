@@ -261,7 +261,10 @@ class HistoryPolicy(nn.Module):
         rejects, or as non-finite parameters, which the trainer reports.
         """
         mean = self.net.forward_trajectories(pairs)
-        scale = self.log_std.exp().expand_as(mean)
+        # In memory, not a broadcast view: the update takes logs and quotients of the scale
+        # element by element, and a log over a stride-0 view ran ten times slower than over
+        # memory (the same floats either way, and the same gradients).
+        scale = self.log_std.exp().expand_as(mean).contiguous()
         return torch.distributions.Normal(mean, scale, validate_args=False)
 
 
