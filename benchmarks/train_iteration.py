@@ -41,6 +41,7 @@ import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
 from swarmcomm.learn.advantages import gae  # noqa: E402
 from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
+from swarmcomm.learn.trainer import Rollout  # noqa: E402
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
 
 PAPER_GRID_RUNS = 88  # 11 variants x 8 seeds (experiments/paper.toml)
@@ -108,17 +109,22 @@ class OpCounter(TorchDispatchMode):
         return counted
 
 
+def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
+    """A trainer after one warm-up iteration, and the batch its next collection gives."""
+    trainer = Trainer(config)
+    trainer.iterate()
+    return trainer, trainer.collect()
+
+
 def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device,
     with Adam multi-tensor and the tanh layers as they run on CUDA (not in the CPU's sigmoid
     form), so that a CPU machine counts what a GPU would launch; and the floating-point
     operations of its matrix products, forward and backward (torch's FLOP counter, which
     counts the products only)."""
-    trainer = Trainer(config)
-    trainer.iterate()
+    trainer, rollout = warmed_up(config)
     for group in trainer.optimizer.param_groups:
         group["foreach"] = True
-    rollout = trainer.collect()
     counter = OpCounter()
     flops = FlopCounterMode(display=False)
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
@@ -169,9 +175,7 @@ def report_profile(config: TrainConfig, rows: int = 15) -> None:
     the ``rows`` operators with the most self time, then the self time by kind."""
     from torch.profiler import ProfilerActivity, profile
 
-    trainer = Trainer(config)
-    trainer.iterate()
-    rollout = trainer.collect()
+    trainer, rollout = warmed_up(config)
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         trainer.update(rollout)
     events = prof.key_averages()
