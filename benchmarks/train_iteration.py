@@ -118,8 +118,8 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
 
 def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device,
-    with Adam multi-tensor and the tanh layers as they run on CUDA (not in the CPU's sigmoid
-    form), so that a CPU machine counts what a GPU would launch; and the floating-point
+    with Adam multi-tensor as it runs on CUDA, so that a CPU machine counts what a GPU would
+    launch; and the floating-point
     operations of its matrix products, forward and backward (torch's FLOP counter, which
     counts the products only)."""
     trainer, rollout = warmed_up(config)
@@ -128,13 +128,8 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     counter = OpCounter()
     flops = FlopCounterMode(display=False)
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
-    sigmoid_form = policy_module.SIGMOID_FORM_ON_CPU
-    policy_module.SIGMOID_FORM_ON_CPU = False  # a GPU runs the tanh layers as they are
-    try:
-        with parts_wrapped(counter.wrap, labels), counter, flops:
-            trainer.update(rollout)
-    finally:
-        policy_module.SIGMOID_FORM_ON_CPU = sigmoid_form
+    with parts_wrapped(counter.wrap, labels), counter, flops:
+        trainer.update(rollout)
     return counter.counts, float(flops.get_total_flops())
 
 

@@ -1,7 +1,6 @@
 from unittest.mock import patch
 
 import numpy as np
-import pytest
 import torch
 
 from swarmcomm.env import make_env
@@ -28,15 +27,10 @@ def test_parameter_count_does_not_depend_on_swarm_size():
     assert count == (43 * 128 + 128) + (128 * 16 + 16) + (32 * 64 + 64) + (64 * 2 + 2) + 2
 
 
-@pytest.mark.parametrize("sigmoid_form", [True, False], ids=["cpu-sigmoid-form", "tanh-as-on-gpu"])
-def test_the_episode_actor_acts_exactly_as_the_policy_on_every_steps_windows(
-    sigmoid_form, monkeypatch
-):
+def test_the_episode_actor_acts_exactly_as_the_policy_on_every_steps_windows():
     """Collection acts with `EpisodeActor` (older pairs' embeddings kept from earlier steps);
     training recomputes the log-probabilities with the policy: the two must agree bit for bit,
-    in the CPU's sigmoid form and in the tanh layers a GPU runs, with and without input
-    standardization."""
-    monkeypatch.setattr("swarmcomm.learn.policy.SIGMOID_FORM_ON_CPU", sigmoid_form)
+    with and without input standardization."""
     for standardize in (False, True):
         env = make_env("edge", "2d", history=3, n_envs=2, episode_steps=6)
         torch.manual_seed(0)

@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from helpers import windows_from_pairs
@@ -32,10 +33,19 @@ def test_trajectory_forward_equals_window_forward():
         )
 
 
-def test_fisher_vector_product_equals_hessian_of_kl():
-    policy = small_policy()
+@pytest.mark.parametrize("history", [1, 2, 4])
+@pytest.mark.parametrize("standardized", [False, True], ids=["raw", "obs-norm"])
+def test_fisher_vector_product_equals_hessian_of_kl(history, standardized):
+    """The products by the written-out Jacobian equal the Hessian of the mean KL (autograd,
+    twice), for windows that reach back before the episode (the padding) and standardized
+    inputs."""
+    policy = small_policy(history)
+    if standardized:
+        policy.net.set_input_statistics(
+            torch.rand(3, dtype=torch.float64), torch.rand(3, dtype=torch.float64) + 0.5, clip=1.0
+        )
     pairs = torch.randn(5, 4, 3, dtype=torch.float64)
-    windows = windows_from_pairs(pairs, 2)
+    windows = windows_from_pairs(pairs, history)
     names = [name for name, _ in policy.named_parameters()]
     shapes = [p.shape for p in policy.parameters()]
     flat = torch.cat([p.detach().reshape(-1) for p in policy.parameters()])

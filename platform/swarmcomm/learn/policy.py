@@ -13,8 +13,7 @@ statistics held as buffers (identity by default) before the shared layers. `Cent
 the other departure: a value of the arena's global state instead of a robot's history.
 
 The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``, evaluated as they are on
-every device. The sigmoid form of `swarmcomm.learn.sigmoid_form` (the same function, faster on
-a CPU) is an option, off by default: `SIGMOID_FORM_ON_CPU`.
+every device.
 """
 
 import math
@@ -25,22 +24,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from swarmcomm.learn.sigmoid_form import affine, folded, tanh_layer, to_tanh
-
-SIGMOID_FORM_ON_CPU = False
-"""Evaluate the tanh layers in sigmoid form on the CPU: the same function, and an update in
-about 0.85x the time there, but it rounds differently and does not learn the same. At history 8
-(edge/2d, seeds 0-7) it ended 7 of 8 runs higher than the tanh layers, by 7 % on average, while
-at histories 2 and 4 the two ended alike (REPRODUCTION.md, "Runs of two code versions"). Off,
-a CPU evaluates the same layers as a GPU."""
-
-
 PIECE_SAMPLES = 4096
 """Samples per piece of a forward pass over whole trajectories without autograd."""
-
-
-def _sigmoid_form(x: torch.Tensor) -> bool:
-    return SIGMOID_FORM_ON_CPU and x.is_cpu
 
 
 class Stage(NamedTuple):
@@ -109,34 +94,17 @@ class HistoryNet(nn.Module):
 
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
-        embedded = self._embed(pairs)
-        return to_tanh(embedded) if self.in_sigmoid_form() else embedded
-
-    def in_sigmoid_form(self) -> bool:
-        """Whether the forward passes evaluate the tanh layers in sigmoid form (on the CPU)."""
-        return SIGMOID_FORM_ON_CPU and self.head[0].weight.is_cpu
+        return self._embed(pairs)
 
     def encoder_stages(self) -> list[Stage]:
-        """The shared pair layers as the forward passes evaluate them: on the CPU in sigmoid
-        form, giving ``(1 + embedding) / 2`` (faster there), elsewhere the tanh layers
-        themselves (fewer kernels on a GPU)."""
+        """The shared pair layers: ``D -> pair_hidden -> pair_embedding``, tanh after each."""
         first, second = self.pair_encoder[0], self.pair_encoder[2]
-        if not self.in_sigmoid_form():
-            return [Stage(*_plain(first), torch.tanh), Stage(*_plain(second), torch.tanh)]
-        return [
-            Stage(*folded(first, from_sigmoid=False, scale=2.0), torch.sigmoid),
-            Stage(*folded(second, from_sigmoid=True, scale=2.0), torch.sigmoid),
-        ]
+        return [Stage(*_plain(first), torch.tanh), Stage(*_plain(second), torch.tanh)]
 
     def head_stages(self) -> list[Stage]:
-        """The head's layers on `encoder_stages`' embeddings, evaluated alike."""
+        """The head on concatenated embeddings: ``H * E -> head_hidden`` (tanh) ``-> out``."""
         hidden, out = self.head[0], self.head[2]
-        if not self.in_sigmoid_form():
-            return [Stage(*_plain(hidden), torch.tanh), Stage(*_plain(out), None)]
-        return [
-            Stage(*folded(hidden, from_sigmoid=True, scale=2.0), torch.sigmoid),
-            Stage(*folded(out, from_sigmoid=True), None),
-        ]
+        return [Stage(*_plain(hidden), torch.tanh), Stage(*_plain(out), None)]
 
     def standardize(self, pairs: torch.Tensor) -> torch.Tensor:
         """The input standardization (obs_norm); raw inputs, at no cost, without it."""
@@ -145,7 +113,6 @@ class HistoryNet(nn.Module):
         return ((pairs - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
 
     def _embed(self, pairs: torch.Tensor) -> torch.Tensor:
-        """`encode` as `_head` reads it (see `encoder_stages`)."""
         return run_stages(self.encoder_stages(), self.standardize(pairs))
 
     def _head(self, embedded: torch.Tensor) -> torch.Tensor:
@@ -178,8 +145,8 @@ class HistoryNet(nn.Module):
         encoder = self.encoder_stages()
         pieces = [run_stages(encoder, self.standardize(pairs[t : t + piece])) for t in starts]
         embedded = _cat(pieces)  # [T, B, E]
-        # The padding folds the weights anew and is expanded as a whole trajectory, then cut:
-        # autograd sums the weights' gradients exactly as it always did.
+        # The padding is expanded as a whole trajectory, then cut: autograd sums the weights'
+        # gradients exactly as it always did.
         padding = self._embed(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
         padded = torch.cat([padding[: self.history - 1], embedded])  # [T + H - 1, B, E]
         head = self.head_stages()
@@ -200,11 +167,11 @@ class EpisodeActor:
     """A policy's action means step by step through one batch of episodes, for collection.
 
     `HistoryNet.forward` on every step's windows re-encodes the ``history - 1`` older pairs of
-    each window, which earlier steps encoded already, and in sigmoid form folds the weights
-    again at every call. This folds them once and keeps each window's older embeddings, so a
-    step encodes only the newest pairs. The means are those of `HistoryNet.forward` (the same
-    float operations, row by row). Make one per batch of episodes and call it at every step, in
-    order: the first call encodes whole windows, each later one only the newest pairs.
+    each window, which earlier steps encoded already. This keeps each window's older
+    embeddings, so a step encodes only the newest pairs. The means are those of
+    `HistoryNet.forward` (the same float operations, row by row). Make one per batch of
+    episodes and call it at every step, in order: the first call encodes whole windows, each
+    later one only the newest pairs.
     """
 
     def __init__(self, net: HistoryNet) -> None:
@@ -338,12 +305,7 @@ class CentralValueNet(StandardizedValue):
         )
 
     def normalized(self, states: torch.Tensor) -> torch.Tensor:
-        if not _sigmoid_form(states):
-            return self.net(states).squeeze(-1)
-        first, second, out = self.net[0], self.net[2], self.net[4]
-        hidden = tanh_layer(states, first, from_sigmoid=False)
-        hidden = tanh_layer(hidden, second, from_sigmoid=True)
-        return affine(hidden, out, from_sigmoid=True).squeeze(-1)
+        return self.net(states).squeeze(-1)
 
     def normalized_trajectories(self, states: torch.Tensor) -> torch.Tensor:
         return self.normalized(states)
