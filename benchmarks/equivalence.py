@@ -7,11 +7,15 @@ code and by the new: each arm's final returns side by side, their difference wit
     # the new arm: the same cells, trained by this tree into a fresh store
     SWARMCOMM_RESULTS=new-store platform sweep speed-equivalence
     python benchmarks/equivalence.py old-store/mlflow.db new-store/mlflow.db [--sweep NAME]
+        [--old-seeds 8]
 
 A cell's run key is a hash of its config, not of the code, so both stores hold runs under the
 same keys. Final return: the mean of a run's last 10 iterations (as in REPRODUCTION.md).
 "Equivalent": the CI of new - old lies within +-10 % of the old mean; "within the margin": the
-difference of the means does (with 3 seeds the CI is wide).
+difference of the means does (with 3 seeds the CI is wide). Two trainings of one seed by
+code that rounds differently are two independent samples of the cell after a few iterations, so
+``--old-seeds N`` compares the new runs with all of the old store's first N seeds of each cell
+(e.g. the paper grid's 8), unpaired, instead of with the old runs of the same seeds.
 """
 
 import argparse
@@ -27,10 +31,11 @@ from swarmcomm.runs.registry import load_sweep  # noqa: E402
 from swarmcomm.runs.tracking import open_store  # noqa: E402
 
 
-def finals(database: Path, sweep_name: str):
-    """Per cell of the sweep found finished in the store: its final return (``value``)."""
+def finals(database: Path, sweep_name: str, seeds: int | None = None):
+    """Per cell of the sweep (at ``seeds`` seeds, default the file's) found finished in the
+    store: its final return (``value``)."""
     client = open_store(f"sqlite:///{database.resolve()}")
-    runs = sweep_runs(client, load_sweep(sweep_name))
+    runs = sweep_runs(client, load_sweep(sweep_name, seeds=seeds))
     runs = runs[runs.status == "FINISHED"]
     histories = metric_histories(client, list(runs.run_id), ("return_mean",))
     return final_values(runs, histories)
@@ -41,8 +46,12 @@ def main() -> None:
     parser.add_argument("old", type=Path, help="the old code's store (mlflow.db)")
     parser.add_argument("new", type=Path, help="the new code's store (mlflow.db)")
     parser.add_argument("--sweep", default="speed-equivalence")
+    parser.add_argument(
+        "--old-seeds", type=int, help="compare with the old store's first N seeds, unpaired"
+    )
     args = parser.parse_args()
-    old, new = finals(args.old, args.sweep), finals(args.new, args.sweep)
+    paired = args.old_seeds is None
+    old, new = finals(args.old, args.sweep, args.old_seeds), finals(args.new, args.sweep)
     print(f"final return (mean of the last 10 iterations), sweep {args.sweep}")
     print(
         f"{'arm':12s} {'seeds':>5s} {'old mean ± std':>18s} {'new mean ± std':>18s} "
@@ -51,7 +60,7 @@ def main() -> None:
     for variant in old.variant.unique():
         a = new[new.variant == variant].sort_values("seed")
         b = old[old.variant == variant]
-        b = b[b.seed.isin(a.seed)].sort_values("seed")
+        b = (b[b.seed.isin(a.seed)] if paired else b).sort_values("seed")
         if a.empty:
             print(f"{variant:12s} no finished runs in the new store")
             continue
@@ -69,6 +78,11 @@ def main() -> None:
             f"{c['difference']:9.1f} [{c['ci_low']:7.1f}, {c['ci_high']:7.1f}] "
             f"{margin:8.1f}  {verdict}"
         )
+        if not paired:
+            for label, runs in (("old", b), ("new", a)):
+                values = ", ".join(f"{v:.1f}" for v in runs.value)
+                print(f"{'':12s} {label} seeds {list(runs.seed)}: {values}")
+            continue
         for (_, x), (_, y) in zip(b.iterrows(), a.iterrows(), strict=True):
             print(f"{'':12s} seed {x.seed}: old {x.value:9.1f}   new {y.value:9.1f}")
 
