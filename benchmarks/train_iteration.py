@@ -119,9 +119,8 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
 def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device,
     with Adam multi-tensor as it runs on CUDA, so that a CPU machine counts what a GPU would
-    launch; and the floating-point
-    operations of its matrix products, forward and backward (torch's FLOP counter, which
-    counts the products only)."""
+    launch; and the floating-point operations of its matrix products, forward and backward
+    (torch's FLOP counter, which counts the products only)."""
     trainer, rollout = warmed_up(config)
     for group in trainer.optimizer.param_groups:
         group["foreach"] = True

@@ -44,10 +44,6 @@ def run_stages(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
     return x
 
 
-def _plain(layer: nn.Linear) -> tuple[torch.Tensor, torch.Tensor]:
-    return layer.weight, layer.bias
-
-
 class HistoryNet(nn.Module):
     """Weight-shared pair encoder + concatenation + head: ``[..., H, D] -> [..., out_dim]``."""
 
@@ -94,17 +90,20 @@ class HistoryNet(nn.Module):
 
     def encode(self, pairs: torch.Tensor) -> torch.Tensor:
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
-        return self._embed(pairs)
+        return run_stages(self.encoder_stages(), self.standardize(pairs))
 
     def encoder_stages(self) -> list[Stage]:
         """The shared pair layers: ``D -> pair_hidden -> pair_embedding``, tanh after each."""
         first, second = self.pair_encoder[0], self.pair_encoder[2]
-        return [Stage(*_plain(first), torch.tanh), Stage(*_plain(second), torch.tanh)]
+        return [
+            Stage(first.weight, first.bias, torch.tanh),
+            Stage(second.weight, second.bias, torch.tanh),
+        ]
 
     def head_stages(self) -> list[Stage]:
         """The head on concatenated embeddings: ``H * E -> head_hidden`` (tanh) ``-> out``."""
         hidden, out = self.head[0], self.head[2]
-        return [Stage(*_plain(hidden), torch.tanh), Stage(*_plain(out), None)]
+        return [Stage(hidden.weight, hidden.bias, torch.tanh), Stage(out.weight, out.bias, None)]
 
     def standardize(self, pairs: torch.Tensor) -> torch.Tensor:
         """The input standardization (obs_norm); raw inputs, at no cost, without it."""
@@ -112,15 +111,12 @@ class HistoryNet(nn.Module):
             return pairs
         return ((pairs - self.input_mean) / self.input_std).clamp(-self.input_clip, self.input_clip)
 
-    def _embed(self, pairs: torch.Tensor) -> torch.Tensor:
-        return run_stages(self.encoder_stages(), self.standardize(pairs))
-
     def _head(self, embedded: torch.Tensor) -> torch.Tensor:
-        """The head on concatenated embeddings (from `_embed`) ``[..., H * E] -> [..., out]``."""
+        """The head on concatenated embeddings (from `encode`) ``[..., H * E] -> [..., out]``."""
         return run_stages(self.head_stages(), embedded)
 
     def forward(self, histories: torch.Tensor) -> torch.Tensor:
-        embedded = self._embed(histories)  # [..., H, E]
+        embedded = self.encode(histories)  # [..., H, E]
         return self._head(embedded.flatten(start_dim=-2))
 
     def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
@@ -147,7 +143,7 @@ class HistoryNet(nn.Module):
         embedded = _cat(pieces)  # [T, B, E]
         # The padding is expanded as a whole trajectory, then cut: autograd sums the weights'
         # gradients exactly as it always did.
-        padding = self._embed(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
+        padding = self.encode(pairs.new_zeros(self.pair_dim)).expand_as(embedded)
         padded = torch.cat([padding[: self.history - 1], embedded])  # [T + H - 1, B, E]
         head = self.head_stages()
         outputs = []
@@ -176,8 +172,7 @@ class EpisodeActor:
 
     def __init__(self, net: HistoryNet) -> None:
         self.net = net
-        with torch.no_grad():
-            self.encoder, self.head = net.encoder_stages(), net.head_stages()
+        self.encoder, self.head = net.encoder_stages(), net.head_stages()
         self.embedded: torch.Tensor | None = None  # [..., H, E] the current windows
 
     @torch.no_grad()
