@@ -119,6 +119,10 @@ class HistoryNet(nn.Module):
         embedded = self.encode(histories)  # [..., H, E]
         return self._head(embedded.flatten(start_dim=-2))
 
+    def trajectory_jacobian(self, pairs: torch.Tensor) -> "TrajectoryJacobian":
+        """`forward_trajectories`' Jacobian over the parameters at ``pairs`` ``[T, B, D]``."""
+        return TrajectoryJacobian(self, pairs)
+
     def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
         """The same outputs for every step of whole trajectories, encoding each pair once.
 
@@ -152,6 +156,119 @@ class HistoryNet(nn.Module):
             windows = [padded[t + k : end + k] for k in range(self.history)]  # oldest first
             outputs.append(run_stages(head, torch.cat(windows, dim=-1)))
         return _cat(outputs)
+
+
+class TrajectoryJacobian:
+    """The Jacobian ``J`` of `HistoryNet.forward_trajectories` with respect to the network's
+    parameters, at their current values and fixed trajectories, as two products written out
+    layer by layer: ``J v`` (forward mode) and ``J^T u`` (reverse mode).
+
+    TRPO's Fisher-vector products need both, ten times and more per update on the same
+    trajectories. The forward pass runs once, here, and keeps each layer's input and its tanh
+    slope ``1 - y^2``; each product is then plain matrix products, a few cheaper than
+    differentiating autograd's backward graph a second time. The padding pair (a window's
+    steps before the episode began) rides along as one extra row of the encoder's input.
+
+    Tangents and cotangents are lists of tensors in the order of ``net.parameters()``
+    (pair encoder, then head; weight then bias).
+    """
+
+    def __init__(self, net: "HistoryNet", pairs: torch.Tensor) -> None:
+        self.history = net.history
+        self.steps, self.trajectories, pair_dim = pairs.shape
+        with torch.no_grad():
+            rows = torch.cat([pairs.reshape(-1, pair_dim), pairs.new_zeros(1, pair_dim)])
+            embedded, self.encoder = _LinearizedStages.of(
+                net.encoder_stages(), net.standardize(rows)
+            )
+            _, self.head = _LinearizedStages.of(net.head_stages(), self._windows(embedded))
+
+    def _windows(self, rows: torch.Tensor) -> torch.Tensor:
+        """Encoder outputs ``[T * B + 1, E]`` (the padding's last) -> windows ``[T * B, H * E]``."""
+        steps, trajectories, history = self.steps, self.trajectories, self.history
+        main = rows[:-1].view(steps, trajectories, -1)
+        padding = rows[-1:].expand(history - 1, trajectories, -1)
+        padded = torch.cat([padding, main])  # [T + H - 1, B, E]
+        windows = torch.cat([padded[k : k + steps] for k in range(history)], dim=-1)
+        return windows.reshape(steps * trajectories, -1)
+
+    def _windows_transposed(self, windows: torch.Tensor) -> torch.Tensor:
+        """The adjoint of `_windows`: cotangents of windows -> of the encoder's outputs."""
+        steps, trajectories, history = self.steps, self.trajectories, self.history
+        parts = windows.view(steps, trajectories, history, -1)
+        padded = windows.new_zeros(steps + history - 1, trajectories, parts.shape[-1])
+        for k in range(history):
+            padded[k : k + steps] += parts[:, :, k]
+        padding = padded[: history - 1].sum((0, 1)).unsqueeze(0)
+        return torch.cat([padded[history - 1 :].reshape(steps * trajectories, -1), padding])
+
+    @torch.no_grad()
+    def jvp(self, tangents: list[torch.Tensor]) -> torch.Tensor:
+        """``J v``: the outputs' change ``[T, B, out]`` along parameter tangents ``v``."""
+        n_encoder = 2 * len(self.encoder.inputs)
+        embedded = self.encoder.push(tangents[:n_encoder])
+        outputs = self.head.push(tangents[n_encoder:], self._windows(embedded))
+        return outputs.view(self.steps, self.trajectories, -1)
+
+    @torch.no_grad()
+    def vjp(self, cotangent: torch.Tensor) -> list[torch.Tensor]:
+        """``J^T u`` for output cotangents ``u`` ``[T, B, out]``, per parameter."""
+        head_grads, windows = self.head.pull(cotangent.reshape(-1, cotangent.shape[-1]))
+        encoder_grads, _ = self.encoder.pull(self._windows_transposed(windows), need_input=False)
+        return encoder_grads + head_grads
+
+
+class _LinearizedStages(NamedTuple):
+    """A stack of `Stage`s linearized at one input: each stage's input, weight and activation
+    slope (the tanh's ``1 - y^2``; None for no activation)."""
+
+    inputs: list[torch.Tensor]
+    weights: list[torch.Tensor]
+    slopes: list[torch.Tensor | None]
+
+    @staticmethod
+    def of(stages: list[Stage], x: torch.Tensor) -> tuple[torch.Tensor, "_LinearizedStages"]:
+        """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there."""
+        inputs, weights, slopes = [], [], []
+        for weight, bias, activation in stages:
+            if activation not in (None, torch.tanh):
+                raise NotImplementedError(f"no Jacobian for the activation {activation}")
+            inputs.append(x)
+            weights.append(weight.detach())
+            x = F.linear(x, weight, bias)
+            if activation is None:
+                slopes.append(None)
+            else:
+                x = torch.tanh(x)
+                slopes.append(1 - x * x)
+        return x, _LinearizedStages(inputs, weights, slopes)
+
+    def push(self, tangents: list[torch.Tensor], dx: torch.Tensor | None = None) -> torch.Tensor:
+        """Forward mode: the output's tangent for weight and bias tangents (alternating) and
+        the input's tangent ``dx`` (None: the input is fixed)."""
+        for k, (x, weight, slope) in enumerate(
+            zip(self.inputs, self.weights, self.slopes, strict=True)
+        ):
+            dz = F.linear(x, tangents[2 * k], tangents[2 * k + 1])
+            if dx is not None:
+                dz = dz.addmm_(dx, weight.t())
+            dx = dz if slope is None else dz.mul_(slope)
+        return dx
+
+    def pull(
+        self, cotangent: torch.Tensor, need_input: bool = True
+    ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
+        """Reverse mode: weight and bias cotangents (alternating, first stage first) for the
+        output's ``cotangent``, and the input's (None without ``need_input``)."""
+        grads: list[torch.Tensor] = []
+        g = cotangent
+        for k in reversed(range(len(self.inputs))):
+            slope = self.slopes[k]
+            if slope is not None:
+                g = g * slope
+            grads[:0] = [g.t().mm(self.inputs[k]), g.sum(0)]
+            g = g.mm(self.weights[k]) if k > 0 or need_input else None
+        return grads, g
 
 
 def _cat(pieces: list[torch.Tensor]) -> torch.Tensor:

@@ -58,33 +58,26 @@ def fisher_product(
 
     For a Gaussian with state-independent log-std the Fisher is known in closed form:
     ``J^T diag(1 / sigma^2) J / n`` for the mean network (J the Jacobian of the action means
-    over all ``n`` samples) and ``2 I`` for the log-std, with no cross terms. The means and the
-    linear map ``w -> J^T w`` are recorded once; each product is then two reverse-mode passes:
-    ``J v`` as the gradient of ``(J^T w) . v`` with respect to ``w``, and ``J^T u``.
+    over all ``n`` samples) and ``2 I`` for the log-std, with no cross terms. The network is
+    linearized once (`HistoryNet.trajectory_jacobian`); each product is then ``J v`` forward
+    and ``J^T u`` back, by matrix products alone.
 
     Args:
         pairs: trajectories ``[T, B, D]`` (see `HistoryNet.forward_trajectories`).
     """
     names = [name for name, _ in policy.named_parameters()]
-    params = [p for _, p in policy.named_parameters()]
     net_index = [i for i, name in enumerate(names) if name != "log_std"]
-    net_params = [params[i] for i in net_index]
-    means = policy.net.forward_trajectories(pairs)
-    dummy = torch.zeros_like(means, requires_grad=True)
-    transposed = torch.autograd.grad(means, net_params, dummy, create_graph=True)
+    sizes = [p.numel() for p in policy.parameters()]
+    shapes = [p.shape for p in policy.parameters()]
+    jacobian = policy.net.trajectory_jacobian(pairs)
     inverse_variance = policy.log_std.detach().mul(-2).exp()
     n_samples = pairs.shape[0] * pairs.shape[1]
-    sizes = [p.numel() for p in params]
 
     def product(vector: torch.Tensor) -> torch.Tensor:
-        chunks = vector.split(sizes)
-        along = sum(
-            (g * chunks[i].view_as(g)).sum() for g, i in zip(transposed, net_index, strict=True)
-        )
-        (jv,) = torch.autograd.grad(along, dummy, retain_graph=True)
-        weighted = jv * inverse_variance / n_samples
-        jtu = torch.autograd.grad(means, net_params, weighted, retain_graph=True)
-        parts = [2.0 * chunk for chunk in chunks]  # the log-std block
+        chunks = [c.view(shape) for c, shape in zip(vector.split(sizes), shapes, strict=True)]
+        jv = jacobian.jvp([chunks[i] for i in net_index])
+        jtu = jacobian.vjp(jv * (inverse_variance / n_samples))
+        parts = [2.0 * chunk.reshape(-1) for chunk in chunks]  # the log-std block
         for g, i in zip(jtu, net_index, strict=True):
             parts[i] = g.reshape(-1)
         return torch.cat(parts) + damping * vector
