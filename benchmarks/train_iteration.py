@@ -125,11 +125,19 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     for group in trainer.optimizer.param_groups:
         group["foreach"] = True
     counter = OpCounter()
-    flops = FlopCounterMode(display=False)
+    flops = FlopCounterMode(
+        display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}
+    )
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
     with parts_wrapped(counter.wrap, labels), counter, flops:
         trainer.update(rollout)
     return counter.counts, float(flops.get_total_flops())
+
+
+def inplace_addmm_flop(input_shape, a_shape, b_shape, *args, out_shape=None, **kwargs) -> int:
+    """``addmm_``'s FLOPs, as torch's counter has them for ``addmm`` (it skips the in-place one,
+    which the Fisher-vector products' Jacobian uses)."""
+    return 2 * a_shape[0] * a_shape[1] * b_shape[1]
 
 
 def report_ops(counts: Counter[str], device: torch.device) -> None:
@@ -157,7 +165,7 @@ def gemm_rate(size: int = 1024, repeats: int = 10) -> float:
 
 
 OP_KINDS = {  # aten operator -> kind, for `report_profile`
-    "matrix products": ("mm", "addmm", "bmm", "addmv", "mv", "dot"),
+    "matrix products": ("mm", "addmm", "addmm_", "bmm", "addmv", "mv", "dot"),
     "tanh / sigmoid": ("tanh", "tanh_backward", "sigmoid", "sigmoid_backward"),
     "copies, gathers, joins": ("copy_", "index_select", "cat", "_to_copy", "clone", "contiguous"),
     "reductions": ("sum", "mean", "var", "std"),
