@@ -1,12 +1,13 @@
 """Many walled arenas of two-wheeled robots, stepped together in a few pymunk spaces.
 
 Arenas live side by side in shared `pymunk.Space` objects (up to ``arenas_per_space`` each), far
-enough apart that they never interact; each space is read and written in bulk with
-`pymunk.batch`, so a control step costs a few calls into Chipmunk per space however many robots
-there are. (One space for everything is slower beyond ~64 arenas: Chipmunk's broad phase loses
-cache locality.) The wheel model (thrust, damping, lateral friction) is evaluated by a compiled
-kernel (numba) at every physics sub-step and handed to pymunk as forces, which pymunk integrates
-together with the contacts between robots and with the walls.
+enough apart that they never interact. (One space for everything is slower beyond ~64 arenas:
+Chipmunk's broad phase loses cache locality.) A control step is one call into a compiled kernel
+(numba) that runs every physics sub-step: it evaluates the wheel model (thrust, damping, lateral
+friction) from each body's velocity, writes it as the body's force and torque, and steps each
+space, calling Chipmunk directly (`swarmcomm.sim.chipmunk`); Chipmunk integrates the forces
+together with the contacts between robots and with the walls. Placing robots and reading their
+poses go through `pymunk.batch`, in bulk.
 """
 
 import numpy as np
@@ -14,6 +15,7 @@ import pymunk
 import pymunk.batch as pb
 from numba import njit
 
+from swarmcomm.sim import chipmunk
 from swarmcomm.sim.robot import COLIAS, RobotSpec
 
 WALL_RADIUS = 0.01  # m; thick walls, the inner face lies exactly on the arena boundary
@@ -21,10 +23,12 @@ ARENA_SPACING = 0.5  # m of empty space between neighbouring arenas in the share
 COLLISION_SLOP = 0.0005  # m; pymunk's default (0.1) is in world units and far too large here
 OVERLAP_CORRECTION = 0.5  # fraction of an overlap pymunk removes per sub-step
 
-_READ_STATE = pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
-_WRITE_WRENCH = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
-_POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE
-_FULL = _POSE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+_FULL = (
+    pb.BodyFields.POSITION
+    | pb.BodyFields.ANGLE
+    | pb.BodyFields.VELOCITY
+    | pb.BodyFields.ANGULAR_VELOCITY
+)
 
 
 class _Shard:
@@ -49,9 +53,11 @@ class _Shard:
         ]
         self.n_rows = self._check_batch_order()
         self._read = pb.Buffer()
-        self._wrench = np.zeros((self.n_rows, 3))  # force x, force y, torque
-        self._wrench_buffer = pb.Buffer()
-        self._wrench_buffer.set_float_buf(self._wrench)
+        chipmunk.check_space(self.space)
+        self.space_address = chipmunk.address(self.space._space)
+        self.body_addresses = np.array(
+            [chipmunk.address(body._body) for body in self.bodies], dtype=np.uintp
+        )
 
     def _check_batch_order(self) -> int:
         """pymunk.batch visits the robots in insertion order, then the static body."""
@@ -77,16 +83,6 @@ class _Shard:
         buffer = pb.Buffer()
         buffer.set_float_buf(rows)
         pb.set_space_bodies(self.space, fields, buffer)
-
-    def apply_wheel_forces(
-        self, thrust: np.ndarray, turn: np.ndarray, constants: tuple[float, float, float, float]
-    ) -> None:
-        """Set every robot's force and torque for the next sub-step from its wheels' thrust
-        ``[n_robots]`` (N) and turning torque ``[n_robots]`` (N m) and its current velocity
-        (see `SwarmWorld.step`; ``constants`` as `_wheel_constants` gives them)."""
-        state = self.get(_READ_STATE, 4)
-        _wheel_wrench(state, thrust, turn, *constants, self._wrench)
-        pb.set_space_bodies(self.space, _WRITE_WRENCH, self._wrench_buffer)
 
 
 class SwarmWorld:
@@ -138,6 +134,12 @@ class SwarmWorld:
             slice(start * n_agents, (start + size) * n_agents)
             for start, size in zip(starts, sizes, strict=True)
         ]
+        chipmunk.check_body_layout()
+        self._space_addresses = np.array(
+            [shard.space_address for shard in self._shards], dtype=np.uintp
+        )
+        self._body_addresses = np.concatenate([shard.body_addresses for shard in self._shards])
+        self._shard_starts = np.array([0] + [s.stop for s in self._robot_slices], dtype=np.int64)
         self.positions = np.zeros((n_envs, n_agents, 2))
         self.angles = np.zeros((n_envs, n_agents))
         self._read_pose()
@@ -155,7 +157,8 @@ class SwarmWorld:
         return np.concatenate([shard.get(fields, width) for shard in self._shards])
 
     def _read_pose(self) -> None:
-        rows = self._get(_POSE, 3)
+        rows = np.empty((self.n_robots, 3))
+        _read_poses(self._body_addresses, rows)
         local = rows[:, :2].reshape(self.n_envs, self.n_agents, 2) - self.origins
         self.positions = local
         self.angles = _wrap(rows[:, 2]).reshape(self.n_envs, self.n_agents)
@@ -185,7 +188,7 @@ class SwarmWorld:
         At every sub-step the wheel model turns the commands and the current velocities into a
         force and a torque on each body: wheel thrust minus linear and rotational damping, and a
         sideways friction force, capped at ``lateral_friction * m * g``, that cancels sideways
-        sliding. pymunk then integrates them together with the contact impulses.
+        sliding. Chipmunk then integrates them together with the contact impulses.
 
         Args:
             wheels: ``[n_envs, n_agents, 2]`` (left, right) in [-1, 1], the fraction of the
@@ -195,15 +198,17 @@ class SwarmWorld:
         wheels = np.clip(np.asarray(wheels, dtype=np.float64), -1.0, 1.0).reshape(-1, 2)
         thrust = (wheels[:, 0] + wheels[:, 1]) * spec.max_wheel_force
         turn = (wheels[:, 1] - wheels[:, 0]) * spec.max_wheel_force * 0.5 * spec.wheel_base
-        shards = [
-            (shard, thrust[robots], turn[robots])
-            for shard, robots in zip(self._shards, self._robot_slices, strict=True)
-        ]
-        constants = _wheel_constants(spec, self.sub_dt)
-        for _ in range(self.substeps):
-            for shard, shard_thrust, shard_turn in shards:
-                shard.apply_wheel_forces(shard_thrust, shard_turn, constants)
-                shard.space.step(self.sub_dt)
+        _run_substeps(
+            chipmunk.SPACE_STEP,
+            self._space_addresses,
+            self._shard_starts,
+            self._body_addresses,
+            thrust,
+            turn,
+            *_wheel_constants(spec, self.sub_dt),
+            self.substeps,
+            self.sub_dt,
+        )
         self._read_pose()
 
     def velocities(self) -> np.ndarray:
@@ -267,17 +272,46 @@ def _wheel_constants(spec: RobotSpec, sub_dt: float) -> tuple[float, float, floa
 
 
 @njit(cache=True)
-def _wheel_wrench(
-    state, thrust, turn, linear_damping, angular_damping, side_gain, max_side_force, out
+def _run_substeps(
+    space_step,
+    spaces,
+    shard_starts,
+    bodies,
+    thrust,
+    turn,
+    linear_damping,
+    angular_damping,
+    side_gain,
+    max_side_force,
+    substeps,
+    sub_dt,
 ):
-    """The wheel model's force and torque of each robot into ``out`` ``[>= R, 3]``, from its
-    ``state`` ``[R, 4]`` (angle, vx, vy, omega): wheel thrust minus damping along the heading, a
-    capped sideways friction that cancels sliding, wheel torque minus rotational damping."""
-    for r in range(len(thrust)):
-        cos, sin = np.cos(state[r, 0]), np.sin(state[r, 0])
-        vx, vy, omega = state[r, 1], state[r, 2], state[r, 3]
-        forward = thrust[r] - linear_damping * (vx * cos + vy * sin)
-        side = min(max(-side_gain * (vy * cos - vx * sin), -max_side_force), max_side_force)
-        out[r, 0] = forward * cos - side * sin
-        out[r, 1] = forward * sin + side * cos
-        out[r, 2] = turn[r] - angular_damping * omega
+    """``substeps`` physics sub-steps of every space (``spaces`` ``[S]``, Chipmunk addresses),
+    each after setting its robots' (``bodies[shard_starts[s]:shard_starts[s + 1]]``) force and
+    torque: wheel thrust ``thrust`` ``[R]`` (N) minus damping along the heading, a capped
+    sideways friction that cancels sliding, and the wheels' torque ``turn`` ``[R]`` (N m) minus
+    rotational damping, all from the body's current angle and velocities."""
+    for _ in range(substeps):
+        for s in range(len(spaces)):
+            for r in range(shard_starts[s], shard_starts[s + 1]):
+                body = bodies[r]
+                angle = chipmunk.load(body + chipmunk.ANGLE)
+                vx = chipmunk.load(body + chipmunk.VELOCITY)
+                vy = chipmunk.load(body + chipmunk.VELOCITY + 8)
+                omega = chipmunk.load(body + chipmunk.ANGULAR_VELOCITY)
+                cos, sin = np.cos(angle), np.sin(angle)
+                forward = thrust[r] - linear_damping * (vx * cos + vy * sin)
+                side = min(max(-side_gain * (vy * cos - vx * sin), -max_side_force), max_side_force)
+                chipmunk.store(body + chipmunk.FORCE, forward * cos - side * sin)
+                chipmunk.store(body + chipmunk.FORCE + 8, forward * sin + side * cos)
+                chipmunk.store(body + chipmunk.TORQUE, turn[r] - angular_damping * omega)
+            chipmunk.space_step(space_step, spaces[s], sub_dt)
+
+
+@njit(cache=True)
+def _read_poses(bodies, out):
+    """Each body's position and angle (unwrapped) into ``out`` ``[R, 3]``: x, y, angle."""
+    for r in range(len(bodies)):
+        out[r, 0] = chipmunk.load(bodies[r] + chipmunk.POSITION)
+        out[r, 1] = chipmunk.load(bodies[r] + chipmunk.POSITION + 8)
+        out[r, 2] = chipmunk.load(bodies[r] + chipmunk.ANGLE)
