@@ -10,7 +10,8 @@ script also times one control step's inference on the CPU and, when there is one
 for the batch the collection uses. It counts the operations one update dispatches: on a GPU
 each (views aside) is a kernel launch, which bounds how fast the update can be there.
 ``--processes N`` runs N trainers at once (as N sweep workers sharing the machine and its GPU)
-and reports their total rate and what it means for the paper grid at the ``paper`` budget.
+and reports their total rate and what it means for the paper grid at the ``paper`` budget
+(with ``--json``: the grid's hours and microseconds per robot-step, for `versus.py`).
 On a CPU it also counts the update's matrix-product FLOPs and says how long they alone take
 at the core's rate on a large product: the floor of the update's time without fewer FLOPs.
 ``--json`` ends the output with one line of the figures (seconds per iteration and its parts),
@@ -354,6 +355,8 @@ def main() -> None:
         f"paper grid ({PAPER_GRID_RUNS} runs x {budget['iterations']} iterations of "
         f"{samples:,} robot-steps) at this rate: {grid / rate / 3600:.1f} h"
     )
+    if args.json:
+        print(json.dumps({"grid_hours": grid / rate / 3600, "robot_step_us": 1e6 / rate}))
 
 
 if __name__ == "__main__":
