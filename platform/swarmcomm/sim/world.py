@@ -6,8 +6,8 @@ Chipmunk's broad phase loses cache locality.) A control step is one call into a 
 (numba) that runs every physics sub-step: it evaluates the wheel model (thrust, damping, lateral
 friction) from each body's velocity, writes it as the body's force and torque, and steps each
 space, calling Chipmunk directly (`swarmcomm.sim.chipmunk`); Chipmunk integrates the forces
-together with the contacts between robots and with the walls. Placing robots and reading their
-poses go through `pymunk.batch`, in bulk.
+together with the contacts between robots and with the walls; poses are read the same way.
+Placing robots and reading velocities go through `pymunk.batch`, in bulk.
 """
 
 import numpy as np
@@ -54,10 +54,6 @@ class _Shard:
         self.n_rows = self._check_batch_order()
         self._read = pb.Buffer()
         chipmunk.check_space(self.space)
-        self.space_address = chipmunk.address(self.space._space)
-        self.body_addresses = np.array(
-            [chipmunk.address(body._body) for body in self.bodies], dtype=np.uintp
-        )
 
     def _check_batch_order(self) -> int:
         """pymunk.batch visits the robots in insertion order, then the static body."""
@@ -136,9 +132,12 @@ class SwarmWorld:
         ]
         chipmunk.check_body_layout()
         self._space_addresses = np.array(
-            [shard.space_address for shard in self._shards], dtype=np.uintp
+            [chipmunk.address(shard.space._space) for shard in self._shards], dtype=np.uintp
         )
-        self._body_addresses = np.concatenate([shard.body_addresses for shard in self._shards])
+        self._body_addresses = np.array(
+            [chipmunk.address(body._body) for shard in self._shards for body in shard.bodies],
+            dtype=np.uintp,
+        )
         self._shard_starts = np.array([0] + [s.stop for s in self._robot_slices], dtype=np.int64)
         self.positions = np.zeros((n_envs, n_agents, 2))
         self.angles = np.zeros((n_envs, n_agents))
