@@ -118,13 +118,11 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
 
 
 def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
-    """Operations one update (after one warm-up iteration) dispatches on the learner's device,
-    with Adam multi-tensor as it runs on CUDA, so that a CPU machine counts what a GPU would
-    launch; and the floating-point operations of its matrix products, forward and backward
+    """Operations one update (after one warm-up iteration) dispatches on the learner's device
+    (Adam fused, as everywhere: a CPU machine counts what a GPU would launch); and the
+    floating-point operations of its matrix products, forward and backward
     (torch's FLOP counter, which counts the products only)."""
     trainer, rollout = warmed_up(config)
-    for group in trainer.optimizer.param_groups:
-        group["foreach"] = True
     counter = OpCounter()
     flops = FlopCounterMode(
         display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}

@@ -13,7 +13,8 @@ statistics held as buffers (identity by default) before the shared layers. `Cent
 the other departure: a value of the arena's global state instead of a robot's history.
 
 The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``, evaluated as they are on
-every device.
+every device, but that the history networks' tanh on the CPU is `swarmcomm.learn.tanh.tanh`, a
+compiled kernel several times faster than torch's (the same values to float rounding).
 """
 
 import math
@@ -23,6 +24,8 @@ from typing import NamedTuple
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from swarmcomm.learn.tanh import tanh
 
 PIECE_SAMPLES = 4096
 """Samples per piece of a forward pass over whole trajectories without autograd."""
@@ -96,14 +99,14 @@ class HistoryNet(nn.Module):
         """The shared pair layers: ``D -> pair_hidden -> pair_embedding``, tanh after each."""
         first, second = self.pair_encoder[0], self.pair_encoder[2]
         return [
-            Stage(first.weight, first.bias, torch.tanh),
-            Stage(second.weight, second.bias, torch.tanh),
+            Stage(first.weight, first.bias, tanh),
+            Stage(second.weight, second.bias, tanh),
         ]
 
     def head_stages(self) -> list[Stage]:
         """The head on concatenated embeddings: ``H * E -> head_hidden`` (tanh) ``-> out``."""
         hidden, out = self.head[0], self.head[2]
-        return [Stage(hidden.weight, hidden.bias, torch.tanh), Stage(out.weight, out.bias, None)]
+        return [Stage(hidden.weight, hidden.bias, tanh), Stage(out.weight, out.bias, None)]
 
     def standardize(self, pairs: torch.Tensor) -> torch.Tensor:
         """The input standardization (obs_norm); raw inputs, at no cost, without it."""
@@ -231,7 +234,7 @@ class _LinearizedStages(NamedTuple):
         """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there."""
         inputs, weights, slopes = [], [], []
         for weight, bias, activation in stages:
-            if activation not in (None, torch.tanh):
+            if activation not in (None, tanh):
                 raise NotImplementedError(f"no Jacobian for the activation {activation}")
             inputs.append(x)
             weights.append(weight.detach())
@@ -239,7 +242,7 @@ class _LinearizedStages(NamedTuple):
             if activation is None:
                 slopes.append(None)
             else:
-                x = torch.tanh(x)
+                x = tanh(x)
                 slopes.append(1 - x * x)
         return x, _LinearizedStages(inputs, weights, slopes)
 

@@ -125,8 +125,9 @@ class Trainer:
         if self.rollout_device != self.device:
             self.actor = copy.deepcopy(self.policy).to(self.rollout_device).requires_grad_(False)
         self.input_moments = RunningMoments(pair_dim, self.device) if config.obs_norm else None
-        # foreach: one multi-tensor op per part of the step instead of one per tensor
-        self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr, foreach=True)
+        # Adam's step as one fused kernel where torch has one (CPU, CUDA), else multi-tensor ops
+        kernel = {"fused": True} if self.device.type in ("cpu", "cuda") else {"foreach": True}
+        self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr, **kernel)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.iteration = 0
         self.env_steps = 0

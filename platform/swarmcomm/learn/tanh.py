@@ -1,0 +1,98 @@
+"""The networks' tanh on the CPU, as a compiled kernel, several times faster than ``torch.tanh``.
+
+torch's CPU tanh costs 1-3 ns an element, depending on the processor (2.5 ns on an AMD EPYC
+with AVX-512, where its sigmoid costs 0.25): on such a core the tanh layers were two-fifths of
+the value fit. This kernel evaluates Lambert's continued fraction for tanh, cut after 13
+terms, as one rational function ``x P(x^2) / Q(x^2)`` in float64 (P and Q have positive
+coefficients, so nothing cancels) and rounds it to float32: within 4.5e-9 of tanh on
+``|x| <= 9.2``, where it is clamped (beyond, tanh rounds to +-1 in float32). Its results are
+correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all but about
+0.1 % of elements, which differ by one ulp.
+
+`tanh` is a drop-in for ``torch.tanh`` with autograd: its backward is torch's own
+``tanh_backward``. Tensors that are not float32 on the CPU (float64 references, a GPU) go to
+``torch.tanh``.
+"""
+
+import numpy as np
+import torch
+from numba import njit
+from numpy.polynomial import polynomial
+
+TERMS = 13
+"""Terms of the continued fraction ``x / (1 + x^2 / (3 + x^2 / (5 + ...)))`` kept."""
+CLAMP = 9.2
+"""Inputs are clamped to ``[-CLAMP, CLAMP]``: tanh(9.2) rounds to 1 in float32."""
+
+
+def continued_fraction_coefficients(terms: int = TERMS) -> tuple[np.ndarray, np.ndarray]:
+    """``P``, ``Q`` (lowest power first, ``Q[0] = 1``) with ``tanh x ~ x P(x^2) / Q(x^2)``.
+
+    The fraction's tail ``(2k + 1) + s / (N / D)`` is ``((2k + 1) N + s D) / N`` in
+    ``s = x^2``, folded from the innermost term out.
+    """
+    numerator, denominator = np.array([2.0 * terms + 1.0]), np.array([1.0])
+    for k in range(terms - 1, -1, -1):
+        numerator, denominator = (
+            polynomial.polyadd((2 * k + 1) * numerator, polynomial.polymulx(denominator)),
+            numerator,
+        )
+    return denominator / numerator[0], numerator / numerator[0]
+
+
+_P0, _P1, _P2, _P3, _P4, _P5, _P6 = continued_fraction_coefficients()[0]
+_Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = continued_fraction_coefficients()[1]
+
+
+@njit(cache=True, error_model="numpy")  # no zero-division check: the loop vectorizes
+def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = tanh(x[i])`` for flat float32 arrays (``out`` may be ``x``)."""
+    for i in range(x.size):
+        v = np.float64(x[i])
+        v = CLAMP if v > CLAMP else v  # NaN passes through both
+        v = -CLAMP if v < -CLAMP else v
+        s = v * v
+        p = (((((_P6 * s + _P5) * s + _P4) * s + _P3) * s + _P2) * s + _P1) * s + _P0
+        q = ((((((_Q7 * s + _Q6) * s + _Q5) * s + _Q4) * s + _Q3) * s + _Q2) * s + _Q1) * s + _Q0
+        out[i] = np.float32(v * p / q)
+
+
+def _kernel_applies(x: torch.Tensor) -> bool:
+    return x.device.type == "cpu" and x.dtype == torch.float32
+
+
+def _tanh_into(x: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """The kernel from contiguous ``x`` into contiguous ``out`` of its shape; returns ``out``."""
+    _tanh_kernel(x.detach().numpy().reshape(-1), out.detach().numpy().reshape(-1))
+    return out
+
+
+def tanh_(x: torch.Tensor) -> torch.Tensor:
+    """tanh in place on a tensor that needs no gradient; returns ``x``."""
+    if not _kernel_applies(x) or not x.is_contiguous():
+        return x.tanh_()
+    return _tanh_into(x, x)
+
+
+class _Tanh(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
+        x = x.contiguous()
+        y = _tanh_into(x, torch.empty_like(x))
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(grad, y)
+
+
+def tanh(x: torch.Tensor) -> torch.Tensor:
+    """``torch.tanh``, through the kernel for float32 on the CPU (autograd included)."""
+    if not _kernel_applies(x):
+        return torch.tanh(x)
+    if torch.is_grad_enabled() and x.requires_grad:
+        return _Tanh.apply(x)
+    x = x.contiguous()
+    return _tanh_into(x, torch.empty_like(x))

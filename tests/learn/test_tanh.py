@@ -1,0 +1,51 @@
+"""The compiled tanh: torch's values to float rounding, torch's gradient, torch's edge cases."""
+
+import torch
+
+from swarmcomm.learn.tanh import tanh, tanh_
+
+
+def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """|values - tanh(x)| in units of the float32 spacing at tanh(x) (computed in float64)."""
+    exact = torch.tanh(x.double())
+    spacing = torch.nextafter(exact.float().abs(), torch.tensor(2.0)) - exact.float().abs()
+    return (values.double() - exact).abs() / spacing.double()
+
+
+def test_tanh_is_correctly_rounded_and_equals_torchs_almost_everywhere():
+    x = torch.cat(
+        [
+            torch.randn(200_000, generator=torch.Generator().manual_seed(0)) * 3,
+            torch.linspace(-12.0, 12.0, 200_001),
+        ]
+    )
+    values = tanh(x)
+    assert _ulps_from_exact(values, x).max() < 0.52  # torch's own is 0.51 on these
+    assert (values == torch.tanh(x)).float().mean() > 0.995
+    assert values.abs().max() <= 1.0
+
+
+def test_tanh_keeps_torchs_edge_cases_and_shapes():
+    x = torch.tensor([0.0, -0.0, 1e-30, -1e-40, float("inf"), -float("inf"), float("nan")])
+    assert torch.equal(tanh(x)[:6], torch.tanh(x)[:6])
+    assert torch.signbit(tanh(x)[1])
+    assert tanh(x)[6].isnan()
+    grid = torch.randn(6, 5, 4).transpose(0, 2)  # not contiguous
+    assert torch.allclose(tanh(grid), torch.tanh(grid), rtol=0, atol=1.2e-7)
+    wide = torch.randn(7, dtype=torch.float64)  # float64 goes to torch's
+    assert torch.equal(tanh(wide), torch.tanh(wide))
+
+
+def test_tanh_in_place_writes_its_argument():
+    x = torch.randn(3, 50)
+    expected = tanh(x)
+    assert tanh_(x) is x and torch.equal(x, expected)
+
+
+def test_tanh_gradient_is_torchs_tanh_backward_at_its_output():
+    x = torch.randn(64, 16, requires_grad=True)
+    weights = torch.randn(64, 16)
+    (tanh(x) * weights).sum().backward()
+    y = tanh(x.detach())
+    assert torch.equal(x.grad, torch.ops.aten.tanh_backward(weights, y))
+    assert torch.allclose(x.grad, weights * (1 - torch.tanh(x.detach()) ** 2), atol=1e-6)
