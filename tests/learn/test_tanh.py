@@ -1,8 +1,9 @@
 """The compiled tanh: torch's values to float rounding, torch's gradient, torch's edge cases."""
 
 import torch
+import torch.nn.functional as F
 
-from swarmcomm.learn.tanh import tanh, tanh_
+from swarmcomm.learn.tanh import linear_tanh, tanh, tanh_
 
 
 def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -49,3 +50,21 @@ def test_tanh_gradient_is_torchs_tanh_backward_at_its_output():
     y = tanh(x.detach())
     assert torch.equal(x.grad, torch.ops.aten.tanh_backward(weights, y))
     assert torch.allclose(x.grad, weights * (1 - torch.tanh(x.detach()) ** 2), atol=1e-6)
+
+
+def test_linear_tanh_is_the_layer_bit_for_bit_with_its_gradients():
+    """The fused layer against ``tanh(F.linear(...))``: the same outputs and gradients, for a
+    batch of trajectories ``[T, B, in]`` as the history networks feed it."""
+    generator = torch.Generator().manual_seed(3)
+    x = torch.randn(50, 8, 43, generator=generator).requires_grad_()
+    weight = (torch.randn(128, 43, generator=generator) * 0.2).requires_grad_()
+    bias = (torch.randn(128, generator=generator) * 0.2).requires_grad_()
+    cotangent = torch.randn(50, 8, 128, generator=generator)
+    grads = []
+    for layer in (lambda: linear_tanh(x, weight, bias), lambda: tanh(F.linear(x, weight, bias))):
+        y = layer()
+        grads.append((y.detach(), *torch.autograd.grad(y, (x, weight, bias), cotangent)))
+    for fused, unfused in zip(*grads, strict=True):
+        assert torch.equal(fused, unfused)
+    with torch.no_grad():
+        assert torch.equal(linear_tanh(x, weight, bias), grads[1][0])

@@ -25,7 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from swarmcomm.learn.tanh import tanh
+from swarmcomm.learn.tanh import linear_tanh, tanh
 
 PIECE_SAMPLES = 4096
 """Samples per piece of a forward pass over whole trajectories without autograd."""
@@ -40,11 +40,18 @@ class Stage(NamedTuple):
 
 
 def run_stages(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
-    for weight, bias, activation in stages:
-        x = F.linear(x, weight, bias)
-        if activation is not None:
-            x = activation(x)
+    for stage in stages:
+        x = run_stage(stage, x)
     return x
+
+
+def run_stage(stage: Stage, x: torch.Tensor) -> torch.Tensor:
+    """One stage on ``x`` ``[..., in]``; a tanh stage as one `linear_tanh`."""
+    weight, bias, activation = stage
+    if activation is tanh:
+        return linear_tanh(x, weight, bias)
+    x = F.linear(x, weight, bias)
+    return x if activation is None else activation(x)
 
 
 class HistoryNet(nn.Module):
@@ -233,17 +240,13 @@ class _LinearizedStages(NamedTuple):
     def of(stages: list[Stage], x: torch.Tensor) -> tuple[torch.Tensor, "_LinearizedStages"]:
         """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there."""
         inputs, weights, slopes = [], [], []
-        for weight, bias, activation in stages:
-            if activation not in (None, tanh):
-                raise NotImplementedError(f"no Jacobian for the activation {activation}")
+        for stage in stages:
+            if stage.activation not in (None, tanh):
+                raise NotImplementedError(f"no Jacobian for the activation {stage.activation}")
             inputs.append(x)
-            weights.append(weight.detach())
-            x = F.linear(x, weight, bias)
-            if activation is None:
-                slopes.append(None)
-            else:
-                x = tanh(x)
-                slopes.append(1 - x * x)
+            weights.append(stage.weight.detach())
+            x = run_stage(stage, x)
+            slopes.append(None if stage.activation is None else 1 - x * x)
         return x, _LinearizedStages(inputs, weights, slopes)
 
     def push(self, tangents: list[torch.Tensor], dx: torch.Tensor | None = None) -> torch.Tensor:

@@ -10,12 +10,13 @@ correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all 
 0.1 % of elements, which differ by one ulp.
 
 `tanh` is a drop-in for ``torch.tanh`` with autograd: its backward is torch's own
-``tanh_backward``. Tensors that are not float32 on the CPU (float64 references, a GPU) go to
-``torch.tanh``.
+``tanh_backward``; `linear_tanh` is a layer ``tanh(x W^T + b)`` that adds the bias in the same
+pass. Tensors that are not float32 on the CPU (float64 references, a GPU) go to torch's own.
 """
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from numba import njit
 from numpy.polynomial import polynomial
 
@@ -44,17 +45,32 @@ _P0, _P1, _P2, _P3, _P4, _P5, _P6 = continued_fraction_coefficients()[0]
 _Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = continued_fraction_coefficients()[1]
 
 
-@njit(cache=True, error_model="numpy")  # no zero-division check: the loop vectorizes
+@njit(inline="always")
+def _tanh_of(x: np.float32) -> np.float32:
+    v = np.float64(x)
+    v = CLAMP if v > CLAMP else v  # NaN passes through both
+    v = -CLAMP if v < -CLAMP else v
+    s = v * v
+    p = (((((_P6 * s + _P5) * s + _P4) * s + _P3) * s + _P2) * s + _P1) * s + _P0
+    q = ((((((_Q7 * s + _Q6) * s + _Q5) * s + _Q4) * s + _Q3) * s + _Q2) * s + _Q1) * s + _Q0
+    return np.float32(v * p / q)
+
+
+# error_model="numpy": no zero-division check, so that the loops vectorize
+@njit(cache=True, error_model="numpy")
 def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = tanh(x[i])`` for flat float32 arrays (``out`` may be ``x``)."""
     for i in range(x.size):
-        v = np.float64(x[i])
-        v = CLAMP if v > CLAMP else v  # NaN passes through both
-        v = -CLAMP if v < -CLAMP else v
-        s = v * v
-        p = (((((_P6 * s + _P5) * s + _P4) * s + _P3) * s + _P2) * s + _P1) * s + _P0
-        q = ((((((_Q7 * s + _Q6) * s + _Q5) * s + _Q4) * s + _Q3) * s + _Q2) * s + _Q1) * s + _Q0
-        out[i] = np.float32(v * p / q)
+        out[i] = _tanh_of(x[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _bias_tanh_kernel(z: np.ndarray, bias: np.ndarray, out: np.ndarray) -> None:
+    """``out[i, j] = tanh(z[i, j] + bias[j])`` (the sum in float32) for ``[n, m]`` float32
+    arrays and bias ``[m]`` (``out`` may be ``z``)."""
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            out[i, j] = _tanh_of(z[i, j] + bias[j])
 
 
 def _kernel_applies(x: torch.Tensor) -> bool:
@@ -96,3 +112,40 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
         return _Tanh.apply(x)
     x = x.contiguous()
     return _tanh_into(x, torch.empty_like(x))
+
+
+class _BiasTanh(torch.autograd.Function):
+    """``tanh(z + bias)`` for a product ``z`` ``[n, m]``; the gradients are those of
+    ``tanh(addmm(bias, ...))``: torch's ``tanh_backward``, and its sum over rows for the bias."""
+
+    @staticmethod
+    def forward(ctx, z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        y = torch.empty_like(z)
+        _bias_tanh_kernel(z.detach().numpy(), bias.detach().contiguous().numpy(), y.numpy())
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        (y,) = ctx.saved_tensors
+        grad_z = torch.ops.aten.tanh_backward(grad, y)
+        return grad_z, grad_z.sum(0) if ctx.needs_input_grad[1] else None
+
+
+def linear_tanh(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """``tanh(F.linear(x, weight, bias))`` ``[..., in] -> [..., out]``, the same floats.
+
+    On the CPU (float32, ``x`` of two dimensions or more) the product is taken without its bias
+    and the kernel adds the bias as it takes the tanh, in one pass: torch's ``addmm`` would first
+    copy the bias into every row of its output, which costs as much as a third of a thin layer's
+    product. A product plus its bias in float32 is ``addmm``'s result bit for bit.
+    """
+    if not _kernel_applies(x) or x.dim() < 2:
+        return tanh(F.linear(x, weight, bias))
+    z = x.reshape(-1, x.shape[-1]).mm(weight.t())
+    if torch.is_grad_enabled() and (z.requires_grad or bias.requires_grad):
+        y = _BiasTanh.apply(z, bias)
+    else:
+        _bias_tanh_kernel(z.numpy(), bias.detach().contiguous().numpy(), z.numpy())
+        y = z
+    return y.view(*x.shape[:-1], weight.shape[0])
