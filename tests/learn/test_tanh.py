@@ -3,7 +3,7 @@
 import torch
 import torch.nn.functional as F
 
-from swarmcomm.learn.tanh import linear_tanh, tanh, tanh_
+from swarmcomm.learn.tanh import linear_tanh, tanh
 
 
 def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -35,12 +35,6 @@ def test_tanh_keeps_torchs_edge_cases_and_shapes():
     assert torch.allclose(tanh(grid), torch.tanh(grid), rtol=0, atol=1.2e-7)
     wide = torch.randn(7, dtype=torch.float64)  # float64 goes to torch's
     assert torch.equal(tanh(wide), torch.tanh(wide))
-
-
-def test_tanh_in_place_writes_its_argument():
-    x = torch.randn(3, 50)
-    expected = tanh(x)
-    assert tanh_(x) is x and torch.equal(x, expected)
 
 
 def test_tanh_gradient_is_torchs_tanh_backward_at_its_output():

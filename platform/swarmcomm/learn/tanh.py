@@ -56,10 +56,12 @@ def _tanh_of(x: np.float32) -> np.float32:
     return np.float32(v * p / q)
 
 
-# error_model="numpy": no zero-division check, so that the loops vectorize
+# The loops vectorize (8 float64 lanes with AVX-512) given error_model="numpy" (no
+# zero-division check) and an ``out`` apart from the inputs: where they overlap, LLVM's run-time
+# check falls back to a scalar loop, 7x slower. So the kernels never work in place.
 @njit(cache=True, error_model="numpy")
 def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
-    """``out[i] = tanh(x[i])`` for flat float32 arrays (``out`` may be ``x``)."""
+    """``out[i] = tanh(x[i])`` for flat float32 arrays."""
     for i in range(x.size):
         out[i] = _tanh_of(x[i])
 
@@ -67,7 +69,7 @@ def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True, error_model="numpy")
 def _bias_tanh_kernel(z: np.ndarray, bias: np.ndarray, out: np.ndarray) -> None:
     """``out[i, j] = tanh(z[i, j] + bias[j])`` (the sum in float32) for ``[n, m]`` float32
-    arrays and bias ``[m]`` (``out`` may be ``z``)."""
+    arrays and bias ``[m]``."""
     for i in range(z.shape[0]):
         for j in range(z.shape[1]):
             out[i, j] = _tanh_of(z[i, j] + bias[j])
@@ -77,24 +79,25 @@ def _kernel_applies(x: torch.Tensor) -> bool:
     return x.device.type == "cpu" and x.dtype == torch.float32
 
 
-def _tanh_into(x: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
-    """The kernel from contiguous ``x`` into contiguous ``out`` of its shape; returns ``out``."""
-    _tanh_kernel(x.detach().numpy().reshape(-1), out.detach().numpy().reshape(-1))
+def _tanh_of_tensor(x: torch.Tensor) -> torch.Tensor:
+    """The kernel on a float32 CPU tensor, into a new contiguous one of its shape."""
+    x = x.detach().contiguous()
+    out = torch.empty_like(x)
+    _tanh_kernel(x.numpy().reshape(-1), out.numpy().reshape(-1))
     return out
 
 
-def tanh_(x: torch.Tensor) -> torch.Tensor:
-    """tanh in place on a tensor that needs no gradient; returns ``x``."""
-    if not _kernel_applies(x) or not x.is_contiguous():
-        return x.tanh_()
-    return _tanh_into(x, x)
+def _bias_tanh_of(z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """``tanh(z + bias)`` by the kernel, ``z`` ``[n, m]`` contiguous, into a new tensor."""
+    out = torch.empty_like(z)
+    _bias_tanh_kernel(z.detach().numpy(), bias.detach().contiguous().numpy(), out.numpy())
+    return out
 
 
 class _Tanh(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:
-        x = x.contiguous()
-        y = _tanh_into(x, torch.empty_like(x))
+        y = _tanh_of_tensor(x)
         ctx.save_for_backward(y)
         return y
 
@@ -110,8 +113,7 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
         return torch.tanh(x)
     if torch.is_grad_enabled() and x.requires_grad:
         return _Tanh.apply(x)
-    x = x.contiguous()
-    return _tanh_into(x, torch.empty_like(x))
+    return _tanh_of_tensor(x)
 
 
 class _BiasTanh(torch.autograd.Function):
@@ -120,8 +122,7 @@ class _BiasTanh(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-        y = torch.empty_like(z)
-        _bias_tanh_kernel(z.detach().numpy(), bias.detach().contiguous().numpy(), y.numpy())
+        y = _bias_tanh_of(z, bias)
         ctx.save_for_backward(y)
         return y
 
@@ -146,6 +147,5 @@ def linear_tanh(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> to
     if torch.is_grad_enabled() and (z.requires_grad or bias.requires_grad):
         y = _BiasTanh.apply(z, bias)
     else:
-        _bias_tanh_kernel(z.numpy(), bias.detach().contiguous().numpy(), z.numpy())
-        y = z
+        y = _bias_tanh_of(z, bias)
     return y.view(*x.shape[:-1], weight.shape[0])
