@@ -60,7 +60,10 @@ def main() -> None:
     for variant in old.variant.unique():
         a = new[new.variant == variant].sort_values("seed")
         b = old[old.variant == variant]
-        b = (b[b.seed.isin(a.seed)] if paired else b).sort_values("seed")
+        if paired:  # the seeds both stores have finished
+            b = b[b.seed.isin(a.seed)]
+            a = a[a.seed.isin(b.seed)]
+        b = b.sort_values("seed")
         if a.empty:
             print(f"{variant:12s} no finished runs in the new store")
             continue

@@ -1,11 +1,11 @@
-"""The networks' tanh on the CPU, as a compiled kernel, several times faster than ``torch.tanh``.
+"""The networks' tanh on the CPU as a compiled kernel.
 
 torch's CPU tanh costs 1-3 ns an element, depending on the processor (2.5 ns on an AMD EPYC
 with AVX-512, where its sigmoid costs 0.25): on such a core the tanh layers were two-fifths of
-the value fit. This kernel evaluates Lambert's continued fraction for tanh, cut after 13
-terms, as one rational function ``x P(x^2) / Q(x^2)`` in float64 (P and Q have positive
-coefficients, so nothing cancels) and rounds it to float32: within 4.5e-9 of tanh on
-``|x| <= 9.2``, where it is clamped (beyond, tanh rounds to +-1 in float32). Its results are
+the value fit. This kernel takes 0.6 ns there. It evaluates Lambert's continued fraction for
+tanh, cut after 13 terms, as one rational function ``x P(x^2) / Q(x^2)`` in float64 (P and Q
+have positive coefficients, so nothing cancels) and rounds it to float32: within 4.5e-9 of tanh
+on ``|x| <= 9.2``, where it is clamped (beyond, tanh rounds to +-1 in float32). Its results are
 correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all but about
 0.1 % of elements, which differ by one ulp.
 
@@ -137,9 +137,9 @@ def linear_tanh(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> to
     """``tanh(F.linear(x, weight, bias))`` ``[..., in] -> [..., out]``, the same floats.
 
     On the CPU (float32, ``x`` of two dimensions or more) the product is taken without its bias
-    and the kernel adds the bias as it takes the tanh, in one pass: torch's ``addmm`` would first
-    copy the bias into every row of its output, which costs as much as a third of a thin layer's
-    product. A product plus its bias in float32 is ``addmm``'s result bit for bit.
+    and the kernel adds the bias as it takes the tanh, in one pass, where torch's ``addmm``
+    first copies the bias into every row of its output. A product plus its bias in float32 is
+    ``addmm``'s result bit for bit.
     """
     if not _kernel_applies(x) or x.dim() < 2:
         return tanh(F.linear(x, weight, bias))
