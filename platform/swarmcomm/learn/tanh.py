@@ -41,8 +41,9 @@ def continued_fraction_coefficients(terms: int = TERMS) -> tuple[np.ndarray, np.
     return denominator / numerator[0], numerator / numerator[0]
 
 
-_P0, _P1, _P2, _P3, _P4, _P5, _P6 = continued_fraction_coefficients()[0]
-_Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = continued_fraction_coefficients()[1]
+_P, _Q = continued_fraction_coefficients()
+_P0, _P1, _P2, _P3, _P4, _P5, _P6 = _P  # globals: numba compiles them in as constants
+_Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = _Q
 
 
 @njit(inline="always")
