@@ -50,12 +50,12 @@ def own_point_view(scene: Scene, radius: float) -> np.ndarray:
     offsets = scene.point_offsets().reshape(scene.n_envs * scene.n_agents, -1, 2)
     view = np.zeros((*offsets.shape[:2], 4))
     headings = np.ascontiguousarray(scene.angles).reshape(-1)
-    _own_view(np.ascontiguousarray(offsets), headings, radius, view)
+    fill_own_view(np.ascontiguousarray(offsets), headings, radius, view)
     return view
 
 
 @njit(cache=True)
-def _own_view(offsets, headings, radius, view):
+def fill_own_view(offsets, headings, radius, view):
     """`own_point_view` into ``view`` ``[R, n_points, 4]`` (zeros beyond ``radius``), the bearing
     as `relative_bearing` gives it."""
     for r in range(offsets.shape[0]):

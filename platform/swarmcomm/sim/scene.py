@@ -3,6 +3,7 @@
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from swarmcomm.sim.neighbors import Pairs, find_pairs
 
@@ -48,18 +49,39 @@ class Scene:
 
     def point_offsets(self) -> np.ndarray:
         """Point minus robot position, ``[n_envs, n_agents, n_points, 2]`` metres."""
-        if self.points is None:
-            raise ValueError("this scene has no points of interest")
-        if "point_offsets" not in self._cache:
-            self._cache["point_offsets"] = self.points[:, None, :, :] - self.positions[:, :, None]
-        return self._cache["point_offsets"]
+        return self._point_geometry()[0]
 
     def point_distances(self) -> np.ndarray:
         """Robot-to-point distances, ``[n_envs, n_agents, n_points]`` metres."""
-        return np.linalg.norm(self.point_offsets(), axis=-1)
+        return self._point_geometry()[1]
+
+    def _point_geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.points is None:
+            raise ValueError("this scene has no points of interest")
+        if "point_geometry" not in self._cache:
+            n_envs, n_agents = self.positions.shape[:2]
+            offsets = np.empty((n_envs, n_agents, self.points.shape[1], 2))
+            distances = np.empty(offsets.shape[:-1])
+            _fill_point_geometry(self.points, self.positions, offsets, distances)
+            self._cache["point_geometry"] = offsets, distances
+        return self._cache["point_geometry"]
 
     def cached(self, key: tuple, compute):
         """Memoize a derived quantity (e.g. shortest paths for a radius) for this step."""
         if key not in self._cache:
             self._cache[key] = compute()
         return self._cache[key]
+
+
+@njit(cache=True)
+def _fill_point_geometry(points, positions, offsets, distances):
+    """Into ``offsets`` ``[E, A, P, 2]`` and ``distances`` ``[E, A, P]``: each point minus each
+    robot's position and its length, ``sqrt(dx * dx + dy * dy)`` as ``np.linalg.norm`` takes it."""
+    for e in range(positions.shape[0]):
+        for a in range(positions.shape[1]):
+            for k in range(points.shape[1]):
+                dx = points[e, k, 0] - positions[e, a, 0]
+                dy = points[e, k, 1] - positions[e, a, 1]
+                offsets[e, a, k, 0] = dx
+                offsets[e, a, k, 1] = dy
+                distances[e, a, k] = np.sqrt(dx * dx + dy * dy)
