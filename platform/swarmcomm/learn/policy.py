@@ -13,10 +13,8 @@ statistics held as buffers (identity by default) before the shared layers. `Cent
 the other departure: a value of the arena's global state instead of a robot's history.
 
 The layers are ``nn.Sequential`` stacks of ``Linear`` and ``Tanh``, evaluated as they are on
-every device, but that on the CPU the history networks' tanh is `swarmcomm.learn.tanh`'s
-compiled kernel (4x torch's on an AMD EPYC with AVX-512; the same values to float rounding)
-and their hidden layers' products of many rows are oneDNN's (`swarmcomm.learn.products`: MKL's
-floats, faster).
+every device, but that the history networks' tanh on the CPU is `swarmcomm.learn.tanh`'s
+compiled kernel (4x torch's on an AMD EPYC with AVX-512; the same values to float rounding).
 """
 
 import math
@@ -27,7 +25,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from swarmcomm.learn.products import add_times_transposed_, linear, times, weight_gradient
 from swarmcomm.learn.tanh import linear_tanh, tanh
 
 PIECE_SAMPLES = 4096
@@ -258,9 +255,9 @@ class _LinearizedStages(NamedTuple):
         for k, (x, weight, slope) in enumerate(
             zip(self.inputs, self.weights, self.slopes, strict=True)
         ):
-            dz = linear(x, tangents[2 * k], tangents[2 * k + 1])
+            dz = F.linear(x, tangents[2 * k], tangents[2 * k + 1])
             if dx is not None:
-                dz = add_times_transposed_(dz, dx, weight)
+                dz = dz.addmm_(dx, weight.t())
             dx = dz if slope is None else dz.mul_(slope)
         return dx
 
@@ -275,8 +272,8 @@ class _LinearizedStages(NamedTuple):
             slope = self.slopes[k]
             if slope is not None:
                 g = g * slope
-            grads[:0] = [weight_gradient(g, self.inputs[k]), g.sum(0)]
-            g = times(g, self.weights[k]) if k > 0 or need_input else None
+            grads[:0] = [g.t().mm(self.inputs[k]), g.sum(0)]
+            g = g.mm(self.weights[k]) if k > 0 or need_input else None
         return grads, g
 
 

@@ -11,8 +11,7 @@ correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all 
 
 `tanh` is a drop-in for ``torch.tanh`` with autograd: its backward is torch's own
 ``tanh_backward``; `linear_tanh` is a layer ``tanh(x W^T + b)`` that adds the bias in the same
-pass, with a backward of its own. Tensors that are not float32 on the CPU (float64 references,
-a GPU) go to torch's own.
+pass. Tensors that are not float32 on the CPU (float64 references, a GPU) go to torch's own.
 """
 
 import numpy as np
@@ -20,8 +19,6 @@ import torch
 import torch.nn.functional as F
 from numba import njit
 from numpy.polynomial import polynomial
-
-from swarmcomm.learn.products import times, times_transposed, weight_gradient
 
 TERMS = 13
 """Terms of the continued fraction ``x / (1 + x^2 / (3 + x^2 / (5 + ...)))`` kept."""
@@ -120,43 +117,36 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
     return _tanh_of_tensor(x)
 
 
-class _LinearTanh(torch.autograd.Function):
-    """``tanh(x W^T + b)`` for ``x`` ``[n, in]``, with the gradients autograd gives
-    ``tanh(x.mm(W.t()) + b)``: torch's ``tanh_backward`` at the output, its sum over rows for
-    the bias, and the products ``mm``'s backward takes (`products.times`,
-    `products.weight_gradient`)."""
+class _BiasTanh(torch.autograd.Function):
+    """``tanh(z + bias)`` for a product ``z`` ``[n, m]``; the gradients are those of
+    ``tanh(addmm(bias, ...))``: torch's ``tanh_backward``, and its sum over rows for the bias."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-        y = _bias_tanh_of(times_transposed(x, weight), bias)
-        ctx.save_for_backward(x, weight, y)
+    def forward(ctx, z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        y = _bias_tanh_of(z, bias)
+        ctx.save_for_backward(y)
         return y
 
     @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
-        x, weight, y = ctx.saved_tensors
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        (y,) = ctx.saved_tensors
         grad_z = torch.ops.aten.tanh_backward(grad, y)
-        needs_x, needs_weight, needs_bias = ctx.needs_input_grad
-        return (
-            times(grad_z, weight) if needs_x else None,
-            weight_gradient(grad_z, x) if needs_weight else None,
-            grad_z.sum(0) if needs_bias else None,
-        )
+        return grad_z, grad_z.sum(0) if ctx.needs_input_grad[1] else None
 
 
 def linear_tanh(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
     """``tanh(F.linear(x, weight, bias))`` ``[..., in] -> [..., out]``, the same floats.
 
     On the CPU (float32, ``x`` of two dimensions or more) the product is taken without its bias
-    (`products.times_transposed`: by oneDNN where that is faster) and the kernel adds the bias
-    as it takes the tanh, in one pass, where torch's ``addmm`` first copies the bias into every
-    row of its output. A product plus its bias in float32 is ``addmm``'s result bit for bit.
+    and the kernel adds the bias as it takes the tanh, in one pass, where torch's ``addmm``
+    first copies the bias into every row of its output. A product plus its bias in float32 is
+    ``addmm``'s result bit for bit.
     """
     if not _kernel_applies(x) or x.dim() < 2:
         return tanh(F.linear(x, weight, bias))
-    rows = x.reshape(-1, x.shape[-1])
-    if torch.is_grad_enabled() and any(t.requires_grad for t in (x, weight, bias)):
-        y = _LinearTanh.apply(rows, weight, bias)
+    z = x.reshape(-1, x.shape[-1]).mm(weight.t())
+    if torch.is_grad_enabled() and (z.requires_grad or bias.requires_grad):
+        y = _BiasTanh.apply(z, bias)
     else:
-        y = _bias_tanh_of(times_transposed(rows, weight), bias)
+        y = _bias_tanh_of(z, bias)
     return y.view(*x.shape[:-1], weight.shape[0])
