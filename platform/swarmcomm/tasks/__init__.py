@@ -4,7 +4,7 @@ registered by name (`swarmcomm.tasks.registry`); plugins add more through entry 
 from swarmcomm.tasks.edge import EdgeTask, edge_counts_from_pairs, edge_reward  # noqa: E402, I001
 from swarmcomm.tasks.link import (  # noqa: E402
     LinkTask,
-    link_length,
+    link_quality,
     link_reward,
     place_link_points,
     shortest_link,
@@ -35,7 +35,7 @@ __all__ = [
     "edge_counts_from_pairs",
     "edge_reward",
     "get_task",
-    "link_length",
+    "link_quality",
     "link_reward",
     "metric_names",
     "place_link_points",

@@ -6,6 +6,7 @@ distance over the length of the shortest chain), else 0.
 """
 
 import numpy as np
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -39,17 +40,47 @@ def place_link_points(
     raise RuntimeError("could not place link points")
 
 
-def link_length(lengths: np.ndarray, point_distances: np.ndarray, radius: float) -> np.ndarray:
-    """Length of the shortest robot chain from point 0 to point 1.
+def link_quality(
+    lengths: np.ndarray, point_distances: np.ndarray, points: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reward of each arena and the length of its shortest chain of robots.
 
     Args:
-        lengths: shortest paths ``[..., N, 2]`` of each robot to each point.
-        point_distances: ``[..., N, 2]`` robot-to-point distances.
+        lengths: shortest paths ``[E, N, 2]`` of each robot to each point (metres, inf: none).
+        point_distances: ``[E, N, 2]`` robot-to-point distances.
+        points: ``[E, 2, 2]``; radius: longest hop (m).
     Returns:
-        ``[...]`` metres, ``inf`` when the points are not linked.
+        ``d_opt / d_sp`` ``[E]`` (0 when unlinked) and ``d_sp`` ``[E]`` in metres, the chain
+        from point 0 to point 1 (inf when the points are not linked).
     """
-    last_hop = np.where(point_distances[..., 1] <= radius, point_distances[..., 1], np.inf)
-    return (lengths[..., 0] + last_hop).min(axis=-1)
+    n_envs = len(points)
+    quality, d_sp = np.empty(n_envs), np.empty(n_envs)
+    _link_quality(
+        np.ascontiguousarray(lengths, dtype=np.float64),
+        np.ascontiguousarray(point_distances, dtype=np.float64),
+        np.ascontiguousarray(points, dtype=np.float64),
+        radius,
+        quality,
+        d_sp,
+    )
+    return quality, d_sp
+
+
+@njit(cache=True)
+def _link_quality(lengths, point_distances, points, radius, quality, d_sp):
+    """`link_quality` arena by arena: the chain is a robot's path to point 0 plus its last hop
+    to point 1 (within ``radius``), the shortest over the robots."""
+    for e in range(len(points)):
+        shortest = np.inf
+        for a in range(lengths.shape[1]):
+            last_hop = point_distances[e, a, 1]
+            if last_hop <= radius:
+                shortest = min(shortest, lengths[e, a, 0] + last_hop)
+        dx = points[e, 0, 0] - points[e, 1, 0]
+        dy = points[e, 0, 1] - points[e, 1, 1]
+        d_opt = np.sqrt(dx * dx + dy * dy)
+        d_sp[e] = shortest
+        quality[e] = d_opt / shortest if shortest < np.inf else 0.0
 
 
 def link_reward(positions: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
@@ -62,14 +93,12 @@ def link_reward(positions: np.ndarray, points: np.ndarray, radius: float) -> np.
     """
     positions = np.asarray(positions, dtype=np.float64)
     points = np.asarray(points, dtype=np.float64)
-    lengths = shortest_path_lengths(positions, points, radius)
+    batch, n_agents = positions.shape[:-2], positions.shape[-2]
+    lengths = shortest_path_lengths(positions, points, radius).reshape(-1, n_agents, 2)
     distances = np.linalg.norm(points[..., None, :, :] - positions[..., :, None, :], axis=-1)
-    d_opt = np.linalg.norm(points[..., 0, :] - points[..., 1, :], axis=-1)
-    return _quality(d_opt, link_length(lengths, distances, radius))
-
-
-def _quality(d_opt: np.ndarray, d_sp: np.ndarray) -> np.ndarray:
-    return np.where(np.isfinite(d_sp), d_opt / np.where(np.isfinite(d_sp), d_sp, 1.0), 0.0)
+    flat_points = points.reshape(-1, 2, 2)
+    quality, _ = link_quality(lengths, distances.reshape(-1, n_agents, 2), flat_points, radius)
+    return quality.reshape(batch)
 
 
 def shortest_link(positions: np.ndarray, points: np.ndarray, radius: float) -> list[np.ndarray]:
@@ -117,9 +146,7 @@ class LinkTask(TaskBase):
     def reward(self, scene: Scene, radius: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward ``[n_envs]`` and per-step metrics ``{name: [n_envs]}``."""
         lengths = shortest_paths(scene, radius).reshape(scene.n_envs, scene.n_agents, -1)
-        d_sp = link_length(lengths, scene.point_distances(), radius)
-        d_opt = np.linalg.norm(scene.points[:, 0] - scene.points[:, 1], axis=-1)
-        quality = _quality(d_opt, d_sp)
+        quality, d_sp = link_quality(lengths, scene.point_distances(), scene.points, radius)
         return quality, {"linked": np.isfinite(d_sp).astype(np.float64), "link_quality": quality}
 
     def draw(
