@@ -8,7 +8,8 @@ density (10 robots per square metre). One process, one thread.
                                         [--profile] [--json]
 
 ``--json`` measures only edge/2d and link/2dsp (radius 0.24 m) at 16 arenas (the training batch)
-and 256, and prints one line of seconds per 1,000 robot-steps, as `versus.py` reads it.
+and 256 (or at ``--n-envs``), and prints one line of seconds per 1,000 robot-steps, as
+`versus.py` reads it.
 """
 
 import argparse
@@ -96,24 +97,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
-    parser.add_argument("--n-envs", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
+    parser.add_argument("--n-envs", type=int, nargs="+", help="default 1 16 64 256 1024")
     parser.add_argument("--profile", action="store_true", help="profile edge/2d at 256 arenas")
     parser.add_argument("--json", action="store_true", help="edge/2d and link/2dsp as JSON")
     args = parser.parse_args()
     if args.json:
         figures = {}
         for task, protocol, params in (("edge", "2d", {}), ("link", "2dsp", {"radius": 0.24})):
-            for n_envs in (16, 256):
+            for n_envs in args.n_envs or (16, 256):
                 rate = measure(task, protocol, n_envs, 10, args.steps, args.repeats, **params)
                 figures[f"{task}/{protocol} n_envs={n_envs}"] = 1000 / rate
         print(json.dumps(figures))
         return
 
+    n_envs_list = args.n_envs or [1, 16, 64, 256, 1024]
     print("agent-steps/s, 10 robots per arena, 1 m x 1 m")
-    header = f"{'task':5s} {'protocol':8s}" + "".join(f"{f'n_envs={n}':>14s}" for n in args.n_envs)
+    header = f"{'task':5s} {'protocol':8s}" + "".join(f"{f'n_envs={n}':>14s}" for n in n_envs_list)
     print(header)
     for task, protocol in combos():
-        row = [measure(task, protocol, n, 10, args.steps, args.repeats) for n in args.n_envs]
+        row = [measure(task, protocol, n, 10, args.steps, args.repeats) for n in n_envs_list]
         print(f"{task:5s} {protocol:8s}" + "".join(f"{r:14,.0f}" for r in row))
 
     print("\nlarge swarms, one arena at the same density (agent-steps/s)")
