@@ -4,10 +4,11 @@ Arenas live side by side in shared `pymunk.Space` objects (up to ``arenas_per_sp
 enough apart that they never interact. (One space for everything is slower beyond ~64 arenas:
 Chipmunk's broad phase loses cache locality.) A control step is one call into a compiled kernel
 (numba) that runs every physics sub-step, space after space, so that a space's bodies stay in the
-CPU's caches through its sub-steps (1.5x the throughput at 1,024 arenas): it evaluates the wheel model (thrust, damping, lateral
-friction) from each body's velocity, writes it as the body's force and torque, and steps each
-space, calling Chipmunk directly (`swarmcomm.sim.chipmunk`); Chipmunk integrates the forces
-together with the contacts between robots and with the walls; poses are read the same way.
+CPU's caches through its sub-steps (1.5x the throughput at 1,024 arenas): it evaluates the wheel
+model (thrust, damping, lateral friction) from each body's velocity, writes it as the body's
+force and torque, and steps each space, calling Chipmunk directly (`swarmcomm.sim.chipmunk`);
+Chipmunk integrates the forces together with the contacts between robots and with the walls;
+poses are read the same way.
 Placing robots and reading velocities go through `pymunk.batch`, in bulk.
 """
 
