@@ -51,7 +51,8 @@ def test_device_names_are_checked():
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a machine without CUDA")
-def test_asking_for_cuda_without_it_is_an_error_naming_why():
+def test_asking_for_cuda_without_it_is_an_error_naming_why(store):
+    # `store`: `platform train` records its failed run in a scratch store, not in results/
     with pytest.raises(ValueError, match="CUDA is not available"):
         resolve_device("cuda")
     with pytest.raises(ValueError, match="CUDA is not available"):
