@@ -1,5 +1,4 @@
-"""The compiled tanh: tanh to a few float32 ulp without bias, torch's gradient, torch's edge
-cases."""
+"""The compiled tanh: torch's values to float rounding, torch's gradient, torch's edge cases."""
 
 import torch
 import torch.nn.functional as F
@@ -8,24 +7,23 @@ from swarmcomm.learn.tanh import linear_tanh, tanh
 
 
 def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """(values - tanh(x)) away from zero, in units of the float32 spacing at tanh(x)
-    (computed in float64)."""
+    """|values - tanh(x)| in units of the float32 spacing at tanh(x) (computed in float64)."""
     exact = torch.tanh(x.double())
     spacing = torch.nextafter(exact.float().abs(), torch.tensor(2.0)) - exact.float().abs()
-    return (values.double() - exact) * exact.sign() / spacing.double()
+    return (values.double() - exact).abs() / spacing.double()
 
 
-def test_tanh_is_within_a_few_ulp_without_bias_and_bounded_by_one():
-    x = torch.randn(400_000, generator=torch.Generator().manual_seed(0)) * 3
+def test_tanh_is_correctly_rounded_and_equals_torchs_almost_everywhere():
+    x = torch.cat(
+        [
+            torch.randn(200_000, generator=torch.Generator().manual_seed(0)) * 3,
+            torch.linspace(-12.0, 12.0, 200_001),
+        ]
+    )
     values = tanh(x)
-    ulps = _ulps_from_exact(values, x)
-    assert ulps.abs().max() < 6  # float32 Horner; torch's own is correctly rounded (0.51)
-    assert ulps.abs().mean() < 1
-    assert abs(ulps.mean()) < 0.05  # errors that average out: no drift of a layer's outputs
-    assert torch.equal(tanh(-x), -values)
-    tails = torch.linspace(-12.0, 12.0, 200_001)
-    assert (tanh(tails).double() - torch.tanh(tails.double())).abs().max() < 4e-7
-    assert tanh(tails).abs().max() <= 1.0
+    assert _ulps_from_exact(values, x).max() < 0.52  # torch's own is 0.51 on these
+    assert (values == torch.tanh(x)).float().mean() > 0.995
+    assert values.abs().max() <= 1.0
 
 
 def test_tanh_keeps_torchs_edge_cases_and_shapes():

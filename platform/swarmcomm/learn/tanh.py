@@ -1,16 +1,13 @@
 """The networks' tanh on the CPU as a compiled kernel.
 
-torch's CPU tanh costs 1-4 ns an element, depending on the processor (2.5-4.2 ns on an AMD EPYC
+torch's CPU tanh costs 1-3 ns an element, depending on the processor (2.5 ns on an AMD EPYC
 with AVX-512, where its sigmoid costs 0.25): on such a core the tanh layers were two-fifths of
-the value fit. This kernel takes about 0.3 ns there. It evaluates Lambert's continued fraction
-for tanh, cut after 13 terms, as one rational function ``x P(x^2) / Q(x^2)`` (P and Q have
-positive coefficients, so nothing cancels) in float32, on ``|x| <= 9.02`` (beyond, tanh rounds
-to +-1 in float32, which the kernel returns), and bounds the result to ``[-1, 1]``.
-
-The fraction is within 4.5e-9 of tanh there. float32's rounding in the two polynomials leaves
-the result within 3.4e-7 of tanh (under 6 ulp, 0.7 ulp on average, without bias), where torch's
-is correctly rounded (0.5 ulp). The same fraction in float64 was correctly rounded too, at half
-the speed (8 float64 lanes of AVX-512 against 16 float32 lanes).
+the value fit. This kernel takes 0.6 ns there. It evaluates Lambert's continued fraction for
+tanh, cut after 13 terms, as one rational function ``x P(x^2) / Q(x^2)`` in float64 (P and Q
+have positive coefficients, so nothing cancels) and rounds it to float32: within 4.5e-9 of tanh
+on ``|x| <= 9.2``, where it is clamped (beyond, tanh rounds to +-1 in float32). Its results are
+correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all but about
+0.1 % of elements, which differ by one ulp.
 
 `tanh` is a drop-in for ``torch.tanh`` with autograd: its backward is torch's own
 ``tanh_backward``; `linear_tanh` is a layer ``tanh(x W^T + b)`` that adds the bias in the same
@@ -26,10 +23,7 @@ from numpy.polynomial import polynomial
 TERMS = 13
 """Terms of the continued fraction ``x / (1 + x^2 / (3 + x^2 / (5 + ...)))`` kept."""
 CLAMP = 9.2
-"""Inputs are clamped to ``[-CLAMP, CLAMP]``, where the fraction is evaluated."""
-SATURATED = 9.02
-"""Beyond ``+-SATURATED`` tanh rounds to +-1 in float32 (1 - tanh(9.01) is 2^-25), and the
-kernel returns +-1 itself: the fraction in float32 ends a few ulp short of 1."""
+"""Inputs are clamped to ``[-CLAMP, CLAMP]``: tanh(9.2) rounds to 1 in float32."""
 
 
 def continued_fraction_coefficients(terms: int = TERMS) -> tuple[np.ndarray, np.ndarray]:
@@ -47,25 +41,23 @@ def continued_fraction_coefficients(terms: int = TERMS) -> tuple[np.ndarray, np.
     return denominator / numerator[0], numerator / numerator[0]
 
 
-_P, _Q = (c.astype(np.float32) for c in continued_fraction_coefficients())
+_P, _Q = continued_fraction_coefficients()
 _P0, _P1, _P2, _P3, _P4, _P5, _P6 = _P  # globals: numba compiles them in as constants
 _Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = _Q
-_CLAMP, _SATURATED, _ONE = np.float32(CLAMP), np.float32(SATURATED), np.float32(1.0)
 
 
 @njit(inline="always")
 def _tanh_of(x: np.float32) -> np.float32:
-    v = _CLAMP if x > _CLAMP else x  # NaN passes through every comparison
-    v = -_CLAMP if v < -_CLAMP else v
+    v = np.float64(x)
+    v = CLAMP if v > CLAMP else v  # NaN passes through both
+    v = -CLAMP if v < -CLAMP else v
     s = v * v
     p = (((((_P6 * s + _P5) * s + _P4) * s + _P3) * s + _P2) * s + _P1) * s + _P0
     q = ((((((_Q7 * s + _Q6) * s + _Q5) * s + _Q4) * s + _Q3) * s + _Q2) * s + _Q1) * s + _Q0
-    y = v * p / q
-    y = _ONE if (y > _ONE or x > _SATURATED) else y  # rounding can pass 1 by an ulp
-    return -_ONE if (y < -_ONE or x < -_SATURATED) else y
+    return np.float32(v * p / q)
 
 
-# The loops vectorize (16 float32 lanes with AVX-512) given error_model="numpy" (no
+# The loops vectorize (8 float64 lanes with AVX-512) given error_model="numpy" (no
 # zero-division check) and an ``out`` apart from the inputs: where they overlap, LLVM's run-time
 # check falls back to a scalar loop, 7x slower. So the kernels never work in place.
 @njit(cache=True, error_model="numpy")
