@@ -368,6 +368,19 @@ def test_import_into_a_tracking_server(archived, tmp_path, capsys):
         assert "finished 4  running 0" in capsys.readouterr().out
 
 
+def test_a_sqlite_file_path_is_a_tracking_uri(archived, tmp_path, monkeypatch, capsys):
+    """`--tracking-uri other/mlflow.db`, a path like the default's: the sqlite store in that
+    file (relative to the working directory), not MLflow's retired file store."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    assert main(["import", str(archived), "--tracking-uri", "other/mlflow.db"]) == 0
+    assert "imported 4 runs" in capsys.readouterr().out
+    assert len(cell_runs(open_store_at(tmp_path / "other"))) == 4
+    assert main(["status", "smoke", "--tracking-uri", str(tmp_path / "other/mlflow.db")]) == 0
+    assert "finished 4  running 0" in capsys.readouterr().out
+    assert not (tmp_path / "results").exists()  # the default store untouched
+
+
 CARRY = """
 budget = "smoke"
 seeds = 1

@@ -5,6 +5,7 @@ import dataclasses
 import textwrap
 import types
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
 from typing import get_type_hints
 
 from swarmcomm.learn import BUDGETS, TrainConfig
@@ -127,9 +128,24 @@ def agents_list(text: str) -> list[int]:
     return agents
 
 
+SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
+
+
+def tracking_uri(text: str) -> str:
+    """``--tracking-uri`` as given, or a path to a sqlite file (``other/mlflow.db``, no scheme)
+    as that store's ``sqlite:///`` URI, as the default store's path is."""
+    if "://" in text or not text.lower().endswith(SQLITE_SUFFIXES):
+        return text
+    from swarmcomm.runs.tracking import sqlite_uri  # MLflow: loaded only when a path is given
+
+    return sqlite_uri(Path(text))
+
+
 def add_tracking_uri(parser: argparse.ArgumentParser, help: str | None = None) -> None:
     parser.add_argument(
-        "--tracking-uri", help=help or "MLflow tracking URI (default: results/mlflow.db)"
+        "--tracking-uri",
+        type=tracking_uri,
+        help=help or "MLflow tracking URI, or a sqlite file's path (default: results/mlflow.db)",
     )
 
 

@@ -36,8 +36,14 @@ LAST_CHECKPOINT = "last.pt"
 
 
 def default_tracking_uri() -> str:
-    """The local sqlite store; a generous busy timeout lets many workers write at once."""
-    return f"sqlite:///{(results_dir() / 'mlflow.db').resolve()}?timeout=60"
+    """The local sqlite store, ``results/mlflow.db``."""
+    return sqlite_uri(results_dir() / "mlflow.db")
+
+
+def sqlite_uri(db: Path) -> str:
+    """The tracking URI of the sqlite store in the file ``db``; a generous busy timeout lets
+    many workers write at once."""
+    return f"sqlite:///{db.expanduser().resolve()}?timeout=60"
 
 
 def open_store(tracking_uri: str | None = None) -> MlflowClient:
