@@ -1,4 +1,5 @@
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -6,6 +7,28 @@ import pytest
 from helpers import store_with
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
+CHECKOUT_STORE = Path(__file__).resolve().parent.parent / "results" / "mlflow.db"
+"""The checkout's own default store, which no test may create."""
+
+
+def pytest_sessionstart(session):
+    session.config.stash[_STORE_BEFORE] = CHECKOUT_STORE.exists()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail a run of the tests (in the process that ran them all, not an xdist worker) that
+    left a store in the checkout: a test, or a process it started, used the default store."""
+    if hasattr(session.config, "workerinput") or session.config.stash[_STORE_BEFORE]:
+        return
+    if CHECKOUT_STORE.exists():
+        writer = session.config.get_terminal_writer()
+        writer.line()
+        writer.line(f"a test created {CHECKOUT_STORE}: something used the default store", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+_STORE_BEFORE = pytest.StashKey[bool]()
 
 
 @pytest.fixture
