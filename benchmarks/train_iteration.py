@@ -29,7 +29,9 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import contextlib  # noqa: E402
 import json  # noqa: E402
 import multiprocessing  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
+import unittest.mock  # noqa: E402
 from collections import Counter  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -128,7 +130,11 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
         display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}
     )
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
-    with parts_wrapped(counter.wrap, labels), counter, flops:
+    # A GPU takes the linearized passes in one piece of rows, where a CPU takes many.
+    one_piece = contextlib.nullcontext()
+    if hasattr(policy_module, "JACOBIAN_ROWS"):
+        one_piece = unittest.mock.patch.object(policy_module, "JACOBIAN_ROWS", sys.maxsize)
+    with parts_wrapped(counter.wrap, labels), one_piece, counter, flops:
         trainer.update(rollout)
     return counter.counts, float(flops.get_total_flops())
 

@@ -1,9 +1,15 @@
+from unittest.mock import patch
+
 import pytest
 import torch
 
 from helpers import windows_from_pairs
 from swarmcomm.learn import HistoryNet, HistoryPolicy, conjugate_gradient, fisher_vector_product
-from swarmcomm.learn.trpo import Batch, gaussian_kl, trpo_step
+from swarmcomm.learn.policy import StandardizedValue, ValueNet, log_prob
+from swarmcomm.learn.trpo import Batch, gaussian_kl, surrogate_gradient, trpo_step
+
+IN_PIECES = pytest.mark.parametrize("rows", [4096, 7], ids=["one-piece", "pieces-of-7"])
+"""The written-out Jacobian's passes in one piece of rows, or in many with an uneven last."""
 
 
 def test_conjugate_gradient_solves_spd_system():
@@ -33,12 +39,14 @@ def test_trajectory_forward_equals_window_forward():
         )
 
 
+@IN_PIECES
 @pytest.mark.parametrize("history", [1, 2, 4])
 @pytest.mark.parametrize("standardized", [False, True], ids=["raw", "obs-norm"])
-def test_fisher_vector_product_equals_hessian_of_kl(history, standardized):
+def test_fisher_vector_product_equals_hessian_of_kl(history, standardized, rows, monkeypatch):
     """The products by the written-out Jacobian equal the Hessian of the mean KL (autograd,
     twice), for windows that reach back before the episode (the padding) and standardized
     inputs."""
+    monkeypatch.setattr("swarmcomm.learn.policy.JACOBIAN_ROWS", rows)
     policy = small_policy(history)
     if standardized:
         policy.net.set_input_statistics(
@@ -64,6 +72,51 @@ def test_fisher_vector_product_equals_hessian_of_kl(history, standardized):
     v = torch.randn(flat.numel(), dtype=torch.float64)
     torch.testing.assert_close(fisher_vector_product(policy, pairs, v, 0.0), hessian @ v)
     torch.testing.assert_close(fisher_vector_product(policy, pairs, v, 0.1), hessian @ v + 0.1 * v)
+
+
+@IN_PIECES
+@pytest.mark.parametrize("history", [1, 2, 4])
+def test_the_surrogate_gradient_is_autograds(history, rows):
+    """TRPO's gradient in closed form through the Jacobian equals autograd's gradient of the
+    surrogate ``mean(exp(log pi - log pi_old) A)`` at the old policy, log-std included."""
+    policy = small_policy(history)
+    with torch.no_grad():
+        policy.log_std.copy_(torch.tensor([-0.4, 0.3]))
+    batch = random_batch(policy, steps=6, robots=5)
+    batch.advantages = torch.randn(6, 5, generator=torch.Generator().manual_seed(2)).double()
+    log_p = log_prob(policy.trajectory_distribution(batch.pairs), batch.actions)
+    surrogate = (torch.exp(log_p - log_p.detach()) * batch.advantages).mean()
+    expected = torch.cat(
+        [g.reshape(-1) for g in torch.autograd.grad(surrogate, [*policy.parameters()])]
+    )
+    with patch("swarmcomm.learn.policy.JACOBIAN_ROWS", rows), torch.no_grad():
+        jacobian = policy.net.trajectory_jacobian(batch.pairs)
+        dist = policy.distribution_of(jacobian.outputs)
+        torch.testing.assert_close(surrogate_gradient(policy, jacobian, dist, batch), expected)
+
+
+@IN_PIECES
+@pytest.mark.parametrize("history", [1, 2, 4])
+def test_the_value_fits_gradient_is_autograds(history, rows):
+    """The value fit's gradient of the squared error through the Jacobian equals autograd's
+    (`StandardizedValue.regression_gradients`), with standardized inputs, and so does the error."""
+    torch.manual_seed(0)
+    value = ValueNet(history, 5, pair_hidden=6, pair_embedding=3, head_hidden=4).double()
+    with torch.no_grad():
+        for p in value.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    value.net.set_input_statistics(
+        torch.rand(5, dtype=torch.float64), torch.rand(5, dtype=torch.float64) + 0.5, clip=1.0
+    )
+    pairs = torch.randn(6, 4, 5, dtype=torch.float64)
+    targets = torch.randn(6, 4, dtype=torch.float64)
+    expected_loss = StandardizedValue.regression_gradients(value, pairs, targets)
+    expected = [p.grad.clone() for p in value.parameters()]
+    with patch("swarmcomm.learn.policy.JACOBIAN_ROWS", rows):
+        loss = value.regression_gradients(pairs, targets)
+    torch.testing.assert_close(loss, expected_loss)
+    for param, grad in zip(value.parameters(), expected, strict=True):
+        torch.testing.assert_close(param.grad, grad)
 
 
 def random_batch(policy: HistoryPolicy, steps: int = 50, robots: int = 40) -> Batch:

@@ -45,13 +45,17 @@ def run_stages(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
     return x
 
 
-def run_stage(stage: Stage, x: torch.Tensor) -> torch.Tensor:
-    """One stage on ``x`` ``[..., in]``; a tanh stage as one `linear_tanh`."""
+def run_stage(stage: Stage, x: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+    """One stage on ``x`` ``[..., in]``; a tanh stage as one `linear_tanh`. ``out`` (for ``x``
+    ``[n, in]`` without autograd) receives the result ``[n, out]`` instead of a new tensor."""
     weight, bias, activation = stage
     if activation is tanh:
-        return linear_tanh(x, weight, bias)
+        return linear_tanh(x, weight, bias, out=out)
+    if out is not None and activation is None:
+        return torch.addmm(bias, x, weight.t(), out=out)
     x = F.linear(x, weight, bias)
-    return x if activation is None else activation(x)
+    x = x if activation is None else activation(x)
+    return x if out is None else out.copy_(x)
 
 
 class HistoryNet(nn.Module):
@@ -173,14 +177,20 @@ class TrajectoryJacobian:
     parameters, at their current values and fixed trajectories, as two products written out
     layer by layer: ``J v`` (forward mode) and ``J^T u`` (reverse mode).
 
-    TRPO's Fisher-vector products need both, ten times and more per update on the same
-    trajectories. The forward pass runs once, here, and keeps each layer's input and its tanh
-    slope ``1 - y^2``; each product is then plain matrix products, a few cheaper than
-    differentiating autograd's backward graph a second time. The padding pair (a window's
-    steps before the episode began) rides along as one extra row of the encoder's input.
+    TRPO's surrogate gradient and Fisher-vector products need them, ten times and more per
+    update on the same trajectories, and the value fit a ``J^T u`` per minibatch (the gradient
+    of its squared error). The forward pass runs once, here, and keeps each layer's input and
+    output (a tanh's slope is ``1 - y^2``); each product is then plain matrix products, without
+    autograd's graph. Every pass goes through the rows in pieces of `JACOBIAN_ROWS` on the CPU,
+    so that a piece's arrays stay in the core's caches from one layer to the next. The padding
+    pair (a window's steps before the episode began) rides along as one extra row of the
+    encoder's input.
 
     Tangents and cotangents are lists of tensors in the order of ``net.parameters()``
     (pair encoder, then head; weight then bias).
+
+    Attributes:
+        outputs: ``[T, B, out]``, `HistoryNet.forward_trajectories` at ``pairs``.
     """
 
     def __init__(self, net: "HistoryNet", pairs: torch.Tensor) -> None:
@@ -191,7 +201,8 @@ class TrajectoryJacobian:
             embedded, self.encoder = _LinearizedStages.of(
                 net.encoder_stages(), net.standardize(rows)
             )
-            _, self.head = _LinearizedStages.of(net.head_stages(), self._windows(embedded))
+            outputs, self.head = _LinearizedStages.of(net.head_stages(), self._windows(embedded))
+        self.outputs = outputs.view(self.steps, self.trajectories, -1)
 
     def _windows(self, rows: torch.Tensor) -> torch.Tensor:
         """Encoder outputs ``[T * B + 1, E]`` (the padding's last) -> windows ``[T * B, H * E]``."""
@@ -228,53 +239,98 @@ class TrajectoryJacobian:
         return encoder_grads + head_grads
 
 
+JACOBIAN_ROWS = 4096
+"""Rows per piece of `TrajectoryJacobian`'s passes on the CPU. A piece's arrays (2 MB for a
+128-wide layer) stay in the processor's caches from one layer to the next, where the batch's
+whole arrays (40 MB) went to memory and back at every operation; smaller pieces lose more to
+the products' fixed costs than they gain (measured: 512 rows were slower than whole arrays,
+4096 the fastest of 512 to 16384 rows)."""
+
+
+def _row_pieces(n: int, device: torch.device) -> list[slice]:
+    """``n`` rows in pieces of `JACOBIAN_ROWS` on the CPU; one piece on other devices, where
+    every operation is a kernel launch."""
+    rows = JACOBIAN_ROWS if device.type == "cpu" else max(n, 1)
+    return [slice(start, min(start + rows, n)) for start in range(0, n, rows)]
+
+
 class _LinearizedStages(NamedTuple):
-    """A stack of `Stage`s linearized at one input: each stage's input, weight and activation
-    slope (the tanh's ``1 - y^2``; None for no activation)."""
+    """A stack of `Stage`s linearized at one input ``[n, in]``: each stage's input and output
+    ``[n, out_k]`` (a tanh's slope being ``1 - y^2``), its weight and whether it ends in a
+    tanh. Every pass goes through the rows piece by piece (`_row_pieces`), all stages on one
+    piece before the next."""
 
     inputs: list[torch.Tensor]
+    outputs: list[torch.Tensor]
     weights: list[torch.Tensor]
-    slopes: list[torch.Tensor | None]
+    tanh: list[bool]
 
     @staticmethod
     def of(stages: list[Stage], x: torch.Tensor) -> tuple[torch.Tensor, "_LinearizedStages"]:
         """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there."""
-        inputs, weights, slopes = [], [], []
         for stage in stages:
             if stage.activation not in (None, tanh):
                 raise NotImplementedError(f"no Jacobian for the activation {stage.activation}")
-            inputs.append(x)
-            weights.append(stage.weight.detach())
-            x = run_stage(stage, x)
-            slopes.append(None if stage.activation is None else 1 - x * x)
-        return x, _LinearizedStages(inputs, weights, slopes)
+        outputs = [x.new_empty(x.shape[0], stage.weight.shape[0]) for stage in stages]
+        for rows in _row_pieces(x.shape[0], x.device):
+            h = x[rows]
+            for stage, out in zip(stages, outputs, strict=True):
+                h = run_stage(stage, h, out=out[rows])
+        weights = [stage.weight.detach() for stage in stages]
+        is_tanh = [stage.activation is tanh for stage in stages]
+        return outputs[-1], _LinearizedStages([x, *outputs[:-1]], outputs, weights, is_tanh)
 
     def push(self, tangents: list[torch.Tensor], dx: torch.Tensor | None = None) -> torch.Tensor:
-        """Forward mode: the output's tangent for weight and bias tangents (alternating) and
-        the input's tangent ``dx`` (None: the input is fixed)."""
-        for k, (x, weight, slope) in enumerate(
-            zip(self.inputs, self.weights, self.slopes, strict=True)
-        ):
-            dz = F.linear(x, tangents[2 * k], tangents[2 * k + 1])
-            if dx is not None:
-                dz = dz.addmm_(dx, weight.t())
-            dx = dz if slope is None else dz.mul_(slope)
-        return dx
+        """Forward mode: the output's tangent ``[n, out]`` for weight and bias tangents
+        (alternating) and the input's tangent ``dx`` ``[n, in]`` (None: the input is fixed)."""
+        n = self.inputs[0].shape[0]
+        result = self.inputs[0].new_empty(n, self.weights[-1].shape[0])
+        for rows in _row_pieces(n, result.device):
+            d = None if dx is None else dx[rows]
+            for k, weight in enumerate(self.weights):
+                dz = F.linear(self.inputs[k][rows], tangents[2 * k], tangents[2 * k + 1])
+                if d is not None:
+                    dz = dz.addmm_(d, weight.t())
+                d = torch.ops.aten.tanh_backward(dz, self.outputs[k][rows]) if self.tanh[k] else dz
+            result[rows] = d
+        return result
 
     def pull(
         self, cotangent: torch.Tensor, need_input: bool = True
     ) -> tuple[list[torch.Tensor], torch.Tensor | None]:
         """Reverse mode: weight and bias cotangents (alternating, first stage first) for the
-        output's ``cotangent``, and the input's (None without ``need_input``)."""
-        grads: list[torch.Tensor] = []
-        g = cotangent
-        for k in reversed(range(len(self.inputs))):
-            slope = self.slopes[k]
-            if slope is not None:
-                g = g * slope
-            grads[:0] = [g.t().mm(self.inputs[k]), g.sum(0)]
-            g = g.mm(self.weights[k]) if k > 0 or need_input else None
-        return grads, g
+        output's ``cotangent`` ``[n, out]``, and the input's ``[n, in]`` (None without
+        ``need_input``). Each parameter's cotangent is summed piece by piece."""
+        n = cotangent.shape[0]
+        weight_grads = [torch.zeros_like(weight) for weight in self.weights]
+        bias_grads = [weight.new_zeros(weight.shape[0]) for weight in self.weights]
+        input_grad = cotangent.new_empty(n, self.weights[0].shape[1]) if need_input else None
+        for rows in _row_pieces(n, cotangent.device):
+            g = cotangent[rows]
+            for k in reversed(range(len(self.weights))):
+                if self.tanh[k]:
+                    g = torch.ops.aten.tanh_backward(g, self.outputs[k][rows])
+                _add_product_transposed(weight_grads[k], g, self.inputs[k][rows])
+                bias_grads[k].add_(g.sum(0))
+                if k > 0 or need_input:
+                    g = g.mm(self.weights[k])
+            if input_grad is not None:
+                input_grad[rows] = g
+        grads = [grad for pair in zip(weight_grads, bias_grads, strict=True) for grad in pair]
+        return grads, input_grad
+
+
+def _add_product_transposed(total: torch.Tensor, g: torch.Tensor, x: torch.Tensor) -> None:
+    """``total += g^T x`` for ``g`` ``[n, out]``, ``x`` ``[n, in]`` (a weight's gradient).
+
+    MKL takes such a long, thin contraction fastest when its result is wide: for a layer that
+    widens (``in < out``, e.g. the 43 inputs to 128 units) as ``(x^T g)^T``, 1.6x faster than
+    ``g^T x``; for one that narrows, as ``g^T x``.
+    """
+    if x.shape[1] < g.shape[1]:
+        total.t().addmm_(x.t(), g)
+    else:
+        total.addmm_(g.t(), x)
 
 
 def _cat(pieces: list[torch.Tensor]) -> torch.Tensor:
@@ -345,7 +401,10 @@ class HistoryPolicy(nn.Module):
         each time. A non-finite mean surfaces as a non-finite loss, which the line search
         rejects, or as non-finite parameters, which the trainer reports.
         """
-        mean = self.net.forward_trajectories(pairs)
+        return self.distribution_of(self.net.forward_trajectories(pairs))
+
+    def distribution_of(self, mean: torch.Tensor) -> torch.distributions.Normal:
+        """The action distribution for the network's outputs ``mean`` ``[..., 2]``."""
         # In memory, not a broadcast view: the update takes logs and quotients of the scale
         # element by element, and a log over a stride-0 view ran ten times slower than over
         # memory (the same floats either way, and the same gradients).
@@ -373,6 +432,15 @@ class StandardizedValue(nn.Module):
     def trajectories(self, inputs: torch.Tensor) -> torch.Tensor:
         """V for whole trajectories ``[T, B, ...] -> [T, B]``."""
         return self._denormalize(self.normalized_trajectories(inputs))
+
+    def regression_gradients(self, inputs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """Set every parameter's ``.grad`` to the gradient of the mean squared error of
+        `normalized_trajectories` on ``inputs`` against ``targets`` ``[T, B]``, by autograd;
+        returns that error (0-dim, detached)."""
+        loss = ((self.normalized_trajectories(inputs) - targets) ** 2).mean()
+        self.zero_grad()
+        loss.backward()
+        return loss.detach()
 
     def set_target_statistics(self, returns: torch.Tensor) -> None:
         self.target_mean.copy_(returns.mean())
@@ -402,6 +470,16 @@ class ValueNet(StandardizedValue):
     def normalized_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
         """The standardized prediction the network is trained on, ``[T, B, D] -> [T, B]``."""
         return self.net.forward_trajectories(pairs).squeeze(-1)
+
+    def regression_gradients(self, pairs: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """`StandardizedValue.regression_gradients` through the network's written-out Jacobian
+        (`TrajectoryJacobian`: ``J^T`` of the error's gradient), without autograd."""
+        jacobian = self.net.trajectory_jacobian(pairs)
+        residual = jacobian.outputs.squeeze(-1) - targets  # [T, B]
+        grads = jacobian.vjp(residual.mul(2 / residual.numel()).unsqueeze(-1))
+        for param, grad in zip(self.net.parameters(), grads, strict=True):
+            param.grad = grad
+        return (residual * residual).mean()
 
 
 class CentralValueNet(StandardizedValue):

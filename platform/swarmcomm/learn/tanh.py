@@ -88,9 +88,12 @@ def _tanh_of_tensor(x: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def _bias_tanh_of(z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
-    """``tanh(z + bias)`` by the kernel, ``z`` ``[n, m]`` contiguous, into a new tensor."""
-    out = torch.empty_like(z)
+def _bias_tanh_of(
+    z: torch.Tensor, bias: torch.Tensor, out: torch.Tensor | None = None
+) -> torch.Tensor:
+    """``tanh(z + bias)`` by the kernel, ``z`` ``[n, m]`` contiguous, into ``out`` (contiguous,
+    apart from ``z``; None: a new tensor)."""
+    out = torch.empty_like(z) if out is None else out
     _bias_tanh_kernel(z.detach().numpy(), bias.detach().contiguous().numpy(), out.numpy())
     return out
 
@@ -134,19 +137,25 @@ class _BiasTanh(torch.autograd.Function):
         return grad_z, grad_z.sum(0) if ctx.needs_input_grad[1] else None
 
 
-def linear_tanh(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+def linear_tanh(
+    x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, out: torch.Tensor | None = None
+) -> torch.Tensor:
     """``tanh(F.linear(x, weight, bias))`` ``[..., in] -> [..., out]``, the same floats.
 
     On the CPU (float32, ``x`` of two dimensions or more) the product is taken without its bias
     and the kernel adds the bias as it takes the tanh, in one pass, where torch's ``addmm``
     first copies the bias into every row of its output. A product plus its bias in float32 is
-    ``addmm``'s result bit for bit.
+    ``addmm``'s result bit for bit. ``out`` (``[n, out]``, contiguous; without autograd only)
+    receives the result instead of a new tensor.
     """
     if not _kernel_applies(x) or x.dim() < 2:
-        return tanh(F.linear(x, weight, bias))
+        y = tanh(F.linear(x, weight, bias))
+        return y if out is None else out.copy_(y)
     z = x.reshape(-1, x.shape[-1]).mm(weight.t())
     if torch.is_grad_enabled() and (z.requires_grad or bias.requires_grad):
+        if out is not None:
+            raise ValueError("linear_tanh writes into out only without autograd")
         y = _BiasTanh.apply(z, bias)
     else:
-        y = _bias_tanh_of(z, bias)
+        y = _bias_tanh_of(z, bias, out)
     return y.view(*x.shape[:-1], weight.shape[0])

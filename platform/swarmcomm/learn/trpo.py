@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import torch
 from torch.nn.utils import parameters_to_vector
 
-from swarmcomm.learn.policy import HistoryPolicy, StandardizedValue, log_prob
+from swarmcomm.learn.policy import HistoryPolicy, StandardizedValue, TrajectoryJacobian, log_prob
 
 
 def conjugate_gradient(
@@ -52,7 +52,10 @@ def gaussian_kl(old: torch.distributions.Normal, new: torch.distributions.Normal
 
 
 def fisher_product(
-    policy: HistoryPolicy, pairs: torch.Tensor, damping: float
+    policy: HistoryPolicy,
+    pairs: torch.Tensor,
+    damping: float,
+    jacobian: TrajectoryJacobian | None = None,
 ) -> Callable[[torch.Tensor], torch.Tensor]:
     """``v -> (F + damping I) v``, F the Hessian of the mean KL at the current parameters.
 
@@ -64,12 +67,14 @@ def fisher_product(
 
     Args:
         pairs: trajectories ``[T, B, D]`` (see `HistoryNet.forward_trajectories`).
+        jacobian: the policy network's at ``pairs``, if already taken.
     """
     names = [name for name, _ in policy.named_parameters()]
     net_index = [i for i, name in enumerate(names) if name != "log_std"]
     sizes = [p.numel() for p in policy.parameters()]
     shapes = [p.shape for p in policy.parameters()]
-    jacobian = policy.net.trajectory_jacobian(pairs)
+    if jacobian is None:
+        jacobian = policy.net.trajectory_jacobian(pairs)
     inverse_variance = policy.log_std.detach().mul(-2).exp()
     n_samples = pairs.shape[0] * pairs.shape[1]
 
@@ -133,13 +138,12 @@ def trpo_step(
 ) -> TRPOStats:
     """One TRPO policy update in place; returns what happened."""
     params = [p for p in policy.parameters() if p.requires_grad]
-    # One forward pass gives the old policy (detached) and the surrogate to differentiate.
-    dist = policy.trajectory_distribution(batch.pairs)
-    new_log_prob = log_prob(dist, batch.actions)
-    old_dist = torch.distributions.Normal(
-        dist.loc.detach(), dist.scale.detach(), validate_args=False
-    )
-    old_log_prob = new_log_prob.detach()
+    # One linearization gives the old policy and the surrogate's gradient (`surrogate_gradient`).
+    with torch.no_grad():
+        jacobian = policy.net.trajectory_jacobian(batch.pairs)
+        old_dist = policy.distribution_of(jacobian.outputs)
+        old_log_prob = log_prob(old_dist, batch.actions)
+        g = surrogate_gradient(policy, jacobian, old_dist, batch)
 
     def surrogate(log_prob_now: torch.Tensor) -> torch.Tensor:
         return (torch.exp(log_prob_now - old_log_prob) * batch.advantages).mean()
@@ -149,9 +153,6 @@ def trpo_step(
         dist = policy.trajectory_distribution(batch.pairs)
         return surrogate(log_prob(dist, batch.actions)), gaussian_kl(old_dist, dist)
 
-    loss = surrogate(new_log_prob)
-    grads = torch.autograd.grad(loss, params)
-    g = torch.cat([grad.reshape(-1) for grad in grads]).detach()
     entropy = float(old_dist.entropy().sum(-1).mean())
     if not torch.isfinite(g).all():
         raise FloatingPointError("non-finite policy gradient")
@@ -163,7 +164,7 @@ def trpo_step(
         chosen = torch.randperm(n, generator=generator)[:n_sub]
         sub = batch.pairs.index_select(1, chosen.to(batch.pairs.device))
 
-    fvp = fisher_product(policy, sub, cg_damping)
+    fvp = fisher_product(policy, sub, cg_damping, jacobian if n_sub == n else None)
 
     direction = conjugate_gradient(fvp, g, cg_iters)
     shs = 0.5 * direction @ fvp(direction)
@@ -172,7 +173,7 @@ def trpo_step(
     full_step = direction * torch.sqrt(max_kl / shs)
 
     old_params = parameters_to_vector(params).detach().clone()
-    old_loss = float(loss.detach())
+    old_loss = float(batch.advantages.mean())  # the surrogate at the old policy: ratios of 1
     with torch.no_grad():
         for k in range(line_search_steps):
             copy_into_parameters(old_params + backtrack**k * full_step, params)
@@ -181,6 +182,33 @@ def trpo_step(
                 return TRPOStats(kl, entropy, new_loss - old_loss, k + 1, True)
         copy_into_parameters(old_params, params)
     return TRPOStats(0.0, entropy, 0.0, line_search_steps, False)
+
+
+def surrogate_gradient(
+    policy: HistoryPolicy,
+    jacobian: TrajectoryJacobian,
+    dist: torch.distributions.Normal,
+    batch: Batch,
+) -> torch.Tensor:
+    """The gradient of TRPO's surrogate ``mean(exp(log pi - log pi_old) A)`` at the old
+    policy, flat in the order of ``policy.parameters()``, without autograd.
+
+    There the ratios are 1, so the gradient is that of ``mean(A log pi)``. For the Gaussian
+    with means ``mu`` (the network's outputs) and log-std ``s``, with ``z = (a - mu) / sigma``:
+    ``d/d mu = A z / (sigma N)``, pulled back through the network by ``J^T``
+    (`TrajectoryJacobian.vjp`), and ``d/d s = sum A (z^2 - 1) / N``.
+
+    Args:
+        jacobian: the policy network's, at ``batch.pairs``; dist: the policy's distribution there
+            (`HistoryPolicy.distribution_of` its outputs).
+    """
+    weight = (batch.advantages / batch.advantages.numel()).unsqueeze(-1)  # [T, B, 1]
+    z = (batch.actions - dist.loc) / dist.scale
+    net_grads = jacobian.vjp(weight * z / dist.scale)
+    log_std_grad = (weight * (z * z - 1)).sum((0, 1))
+    names = [f"net.{name}" for name, _ in policy.net.named_parameters()]
+    grads = {**dict(zip(names, net_grads, strict=True)), "log_std": log_std_grad}
+    return torch.cat([grads[name].reshape(-1) for name, _ in policy.named_parameters()])
 
 
 def copy_into_parameters(vector: torch.Tensor, params: list[torch.Tensor]) -> None:
@@ -223,12 +251,11 @@ def fit_value(
         epoch_loss = returns.new_zeros((), dtype=torch.float64)  # on the device: no read-back
         for start in range(0, n, per_batch):
             index = order[start : start + per_batch]  # index_select: 5x the speed of [:, index]
-            prediction = value.normalized_trajectories(inputs.index_select(1, index))
-            loss = ((prediction - targets.index_select(1, index)) ** 2).mean()
-            optimizer.zero_grad()
-            loss.backward()
+            loss = value.regression_gradients(
+                inputs.index_select(1, index), targets.index_select(1, index)
+            )
             optimizer.step()
-            epoch_loss += loss.detach().double() * len(index)
+            epoch_loss += loss.double() * len(index)
     return float(epoch_loss / n) * float(value.target_std) ** 2
 
 
