@@ -10,6 +10,8 @@ os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 CHECKOUT_STORE = Path(__file__).resolve().parent.parent / "results" / "mlflow.db"
 """The checkout's own default store, which no test may create."""
+_STORE_BEFORE = pytest.StashKey[bool]()
+"""Whether `CHECKOUT_STORE` was there when the run began (a user's own store: not checked)."""
 
 
 def pytest_sessionstart(session):
@@ -26,9 +28,6 @@ def pytest_sessionfinish(session, exitstatus):
         writer.line()
         writer.line(f"a test created {CHECKOUT_STORE}: something used the default store", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
-
-
-_STORE_BEFORE = pytest.StashKey[bool]()
 
 
 @pytest.fixture
