@@ -1,4 +1,5 @@
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,20 @@ def pytest_sessionfinish(session, exitstatus):
         writer.line()
         writer.line(f"a test created {CHECKOUT_STORE}: something used the default store", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+@pytest.fixture(autouse=True)
+def main_module_restored():
+    """Put back the test process's ``__main__`` after each test.
+
+    Streamlit's `AppTest` (the dashboard's tests, the moved store's) runs the app as
+    ``sys.modules["__main__"]`` and leaves it there. A later test's process pool (started by
+    spawn) then imports that ``__main__`` in every worker: each worker ran the whole dashboard,
+    which opened the default store and so left an empty ``results/mlflow.db`` in the checkout.
+    """
+    main = sys.modules["__main__"]
+    yield
+    sys.modules["__main__"] = main
 
 
 @pytest.fixture
