@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from swarmcomm.learn.sparse_inputs import SplitRows, split_rows
 from swarmcomm.learn.tanh import linear_tanh, tanh
 
 PIECE_SAMPLES = 4096
@@ -157,7 +158,7 @@ class HistoryNet(nn.Module):
             piece = max(1, PIECE_SAMPLES // max(1, trajectories))
         starts = range(0, steps, piece)
         encoder = self.encoder_stages()
-        pieces = [run_stages(encoder, self.standardize(pairs[t : t + piece])) for t in starts]
+        pieces = [_encode(encoder, self.standardize(pairs[t : t + piece])) for t in starts]
         embedded = _cat(pieces)  # [T, B, E]
         # The padding is expanded as a whole trajectory, then cut: autograd sums the weights'
         # gradients exactly as it always did.
@@ -258,12 +259,14 @@ class _LinearizedStages(NamedTuple):
     """A stack of `Stage`s linearized at one input ``[n, in]``: each stage's input and output
     ``[n, out_k]`` (a tanh's slope being ``1 - y^2``), its weight and whether it ends in a
     tanh. Every pass goes through the rows piece by piece (`_row_pieces`), all stages on one
-    piece before the next."""
+    piece before the next. An input that is mostly zeros (`split_rows`: the pairs' neighbour
+    histograms) is also held as `SplitRows`, through which the first stage's products go."""
 
     inputs: list[torch.Tensor]
     outputs: list[torch.Tensor]
     weights: list[torch.Tensor]
     tanh: list[bool]
+    split_input: SplitRows | None
 
     @staticmethod
     def of(stages: list[Stage], x: torch.Tensor) -> tuple[torch.Tensor, "_LinearizedStages"]:
@@ -271,14 +274,19 @@ class _LinearizedStages(NamedTuple):
         for stage in stages:
             if stage.activation not in (None, tanh):
                 raise NotImplementedError(f"no Jacobian for the activation {stage.activation}")
+        split = split_rows(x)
         outputs = [x.new_empty(x.shape[0], stage.weight.shape[0]) for stage in stages]
         for rows in _row_pieces(x.shape[0], x.device):
             h = x[rows]
-            for stage, out in zip(stages, outputs, strict=True):
-                h = run_stage(stage, h, out=out[rows])
+            for k, (stage, out) in enumerate(zip(stages, outputs, strict=True)):
+                if k == 0 and split is not None:
+                    h = _run_split_stage(stage, split.rows(rows.start, rows.stop), out[rows])
+                else:
+                    h = run_stage(stage, h, out=out[rows])
         weights = [stage.weight.detach() for stage in stages]
         is_tanh = [stage.activation is tanh for stage in stages]
-        return outputs[-1], _LinearizedStages([x, *outputs[:-1]], outputs, weights, is_tanh)
+        linearized = _LinearizedStages([x, *outputs[:-1]], outputs, weights, is_tanh, split)
+        return outputs[-1], linearized
 
     def push(self, tangents: list[torch.Tensor], dx: torch.Tensor | None = None) -> torch.Tensor:
         """Forward mode: the output's tangent ``[n, out]`` for weight and bias tangents
@@ -288,7 +296,11 @@ class _LinearizedStages(NamedTuple):
         for rows in _row_pieces(n, result.device):
             d = None if dx is None else dx[rows]
             for k, weight in enumerate(self.weights):
-                dz = F.linear(self.inputs[k][rows], tangents[2 * k], tangents[2 * k + 1])
+                if k == 0 and self.split_input is not None:
+                    piece = self.split_input.rows(rows.start, rows.stop)
+                    dz = piece.linear(tangents[0], tangents[1])
+                else:
+                    dz = F.linear(self.inputs[k][rows], tangents[2 * k], tangents[2 * k + 1])
                 if d is not None:
                     dz = dz.addmm_(d, weight.t())
                 d = torch.ops.aten.tanh_backward(dz, self.outputs[k][rows]) if self.tanh[k] else dz
@@ -304,20 +316,49 @@ class _LinearizedStages(NamedTuple):
         n = cotangent.shape[0]
         weight_grads = [torch.zeros_like(weight) for weight in self.weights]
         bias_grads = [weight.new_zeros(weight.shape[0]) for weight in self.weights]
+        split = self.split_input
+        first_grad_t = (
+            None
+            if split is None
+            else weight_grads[0].new_zeros(split.columns, self.weights[0].shape[0])
+        )
         input_grad = cotangent.new_empty(n, self.weights[0].shape[1]) if need_input else None
         for rows in _row_pieces(n, cotangent.device):
             g = cotangent[rows]
             for k in reversed(range(len(self.weights))):
                 if self.tanh[k]:
                     g = torch.ops.aten.tanh_backward(g, self.outputs[k][rows])
-                _add_product_transposed(weight_grads[k], g, self.inputs[k][rows])
+                if k == 0 and split is not None:
+                    split.rows(rows.start, rows.stop).add_weight_gradient_t(first_grad_t, g)
+                else:
+                    _add_product_transposed(weight_grads[k], g, self.inputs[k][rows])
                 bias_grads[k].add_(g.sum(0))
                 if k > 0 or need_input:
                     g = g.mm(self.weights[k])
             if input_grad is not None:
                 input_grad[rows] = g
+        if first_grad_t is not None:
+            weight_grads[0] = first_grad_t.t().contiguous()
         grads = [grad for pair in zip(weight_grads, bias_grads, strict=True) for grad in pair]
         return grads, input_grad
+
+
+def _encode(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
+    """`run_stages` on ``x`` ``[..., in]``, the first stage through `SplitRows` when ``x`` is
+    mostly zeros (`split_rows`) and no gradient is wanted: the same floats."""
+    rows = x.reshape(-1, x.shape[-1])
+    split = None if torch.is_grad_enabled() else split_rows(rows)
+    if split is None:
+        return run_stages(stages, x)
+    first = stages[0]
+    h = _run_split_stage(first, split, rows.new_empty(rows.shape[0], first.weight.shape[0]))
+    return run_stages(stages[1:], h).view(*x.shape[:-1], -1)
+
+
+def _run_split_stage(stage: Stage, x: SplitRows, out: torch.Tensor) -> torch.Tensor:
+    """`run_stage` on an input held as `SplitRows`: the same floats, into ``out``."""
+    weight, bias, activation = stage
+    return x.linear(weight, bias, out=out, with_tanh=activation is tanh)
 
 
 def _add_product_transposed(total: torch.Tensor, g: torch.Tensor, x: torch.Tensor) -> None:

@@ -47,7 +47,7 @@ _Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7 = _Q
 
 
 @njit(inline="always")
-def _tanh_of(x: np.float32) -> np.float32:
+def tanh_scalar(x: np.float32) -> np.float32:
     v = np.float64(x)
     v = CLAMP if v > CLAMP else v  # NaN passes through both
     v = -CLAMP if v < -CLAMP else v
@@ -64,7 +64,7 @@ def _tanh_of(x: np.float32) -> np.float32:
 def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = tanh(x[i])`` for flat float32 arrays."""
     for i in range(x.size):
-        out[i] = _tanh_of(x[i])
+        out[i] = tanh_scalar(x[i])
 
 
 @njit(cache=True, error_model="numpy")
@@ -73,7 +73,7 @@ def _bias_tanh_kernel(z: np.ndarray, bias: np.ndarray, out: np.ndarray) -> None:
     arrays and bias ``[m]``."""
     for i in range(z.shape[0]):
         for j in range(z.shape[1]):
-            out[i, j] = _tanh_of(z[i, j] + bias[j])
+            out[i, j] = tanh_scalar(z[i, j] + bias[j])
 
 
 def _kernel_applies(x: torch.Tensor) -> bool:
