@@ -44,6 +44,7 @@ import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
 from swarmcomm.learn.advantages import gae  # noqa: E402
 from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
+from swarmcomm.learn.sparse_inputs import split_rows  # noqa: E402
 from swarmcomm.learn.trainer import Rollout  # noqa: E402
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
 
@@ -119,12 +120,30 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
     return trainer, trainer.collect()
 
 
+def report_first_layer_inputs(rollout: Rollout) -> None:
+    """How much of the first layer's input is zeros, and whether the update takes it sparse
+    (`swarmcomm.learn.sparse_inputs`): its products by the BLAS cover the dense columns only."""
+    pairs = torch.from_numpy(np.ascontiguousarray(rollout.histories[..., -1, :]))
+    rows = pairs.reshape(-1, pairs.shape[-1])
+    split = split_rows(rows)
+    if split is None:
+        print(f"first layer's inputs ({rows.shape[1]} wide): taken dense")
+        return
+    rest = rows[:, split.split :]
+    print(
+        f"first layer's inputs: {split.split} dense columns, then {rest.shape[1]} of which "
+        f"{float((rest != 0).float().mean()):.1%} are non-zero: the BLAS takes the dense "
+        f"columns, a kernel the rest's non-zero entries (not in the FLOPs below)"
+    )
+
+
 def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     """Operations one update (after one warm-up iteration) dispatches on the learner's device
     (Adam fused, as everywhere: a CPU machine counts what a GPU would launch); and the
     floating-point operations of its matrix products, forward and backward
     (torch's FLOP counter, which counts the products only)."""
     trainer, rollout = warmed_up(config)
+    report_first_layer_inputs(rollout)
     counter = OpCounter()
     flops = FlopCounterMode(
         display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}

@@ -200,7 +200,7 @@ class TrajectoryJacobian:
         with torch.no_grad():
             rows = torch.cat([pairs.reshape(-1, pair_dim), pairs.new_zeros(1, pair_dim)])
             embedded, self.encoder = _LinearizedStages.of(
-                net.encoder_stages(), net.standardize(rows)
+                net.encoder_stages(), net.standardize(rows), sparse_input=True
             )
             outputs, self.head = _LinearizedStages.of(net.head_stages(), self._windows(embedded))
         self.outputs = outputs.view(self.steps, self.trajectories, -1)
@@ -269,12 +269,15 @@ class _LinearizedStages(NamedTuple):
     split_input: SplitRows | None
 
     @staticmethod
-    def of(stages: list[Stage], x: torch.Tensor) -> tuple[torch.Tensor, "_LinearizedStages"]:
-        """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there."""
+    def of(
+        stages: list[Stage], x: torch.Tensor, sparse_input: bool = False
+    ) -> tuple[torch.Tensor, "_LinearizedStages"]:
+        """The stages' output ``[n, out]`` on ``x`` ``[n, in]``, and their linearization there
+        (``sparse_input``: try ``x`` as `SplitRows`)."""
         for stage in stages:
             if stage.activation not in (None, tanh):
                 raise NotImplementedError(f"no Jacobian for the activation {stage.activation}")
-        split = split_rows(x)
+        split = split_rows(x) if sparse_input else None
         outputs = [x.new_empty(x.shape[0], stage.weight.shape[0]) for stage in stages]
         for rows in _row_pieces(x.shape[0], x.device):
             h = x[rows]

@@ -80,22 +80,25 @@ def split_rows(x: torch.Tensor) -> SplitRows | None:
         return None
     if not x.is_contiguous():
         return None
-    density = _column_nonzeros(x.numpy()) / x.shape[0]
-    split = 0
-    while split < x.shape[1] and density[split] >= DENSE_COLUMN:
-        split += 1
-    if split == x.shape[1] or density[split:].mean() > MAX_SPARSE_DENSITY:
-        return None
-    return SplitRows(x, split)
+    split = _split_column(x.numpy(), DENSE_COLUMN, MAX_SPARSE_DENSITY)
+    return None if split < 0 else SplitRows(x, split)
 
 
 @njit(cache=True)
-def _column_nonzeros(x: np.ndarray) -> np.ndarray:
-    counts = np.zeros(x.shape[1], dtype=np.int64)
-    for i in range(x.shape[0]):
-        for j in range(x.shape[1]):
+def _split_column(x: np.ndarray, dense_column: float, max_sparse_density: float) -> int:
+    """The first column after the leading ones with at least ``dense_column`` non-zero
+    entries, or -1 if there is none or the rest holds more than ``max_sparse_density``."""
+    n, m = x.shape
+    counts = np.zeros(m, dtype=np.int64)
+    for i in range(n):
+        for j in range(m):
             counts[j] += x[i, j] != 0
-    return counts
+    split = 0
+    while split < m and counts[split] >= dense_column * n:
+        split += 1
+    if split == m or counts[split:].sum() > max_sparse_density * n * (m - split):
+        return -1
+    return split
 
 
 # fastmath "contract" only: a * b + c becomes one fused multiply-add, as in the BLAS's sums;
