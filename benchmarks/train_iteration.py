@@ -44,7 +44,6 @@ import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
 from swarmcomm.learn.advantages import gae  # noqa: E402
 from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
-from swarmcomm.learn.sparse_inputs import split_rows  # noqa: E402
 from swarmcomm.learn.trainer import Rollout  # noqa: E402
 from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
 
@@ -122,7 +121,12 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
 
 def report_first_layer_inputs(rollout: Rollout) -> None:
     """How much of the first layer's input is zeros, and whether the update takes it sparse
-    (`swarmcomm.learn.sparse_inputs`): its products by the BLAS cover the dense columns only."""
+    (`swarmcomm.learn.sparse_inputs`): its products by the BLAS cover the dense columns only.
+    Silent for a tree without that module (`versus.py` runs this script against older trees)."""
+    try:
+        from swarmcomm.learn.sparse_inputs import split_rows
+    except ImportError:
+        return
     pairs = torch.from_numpy(np.ascontiguousarray(rollout.histories[..., -1, :]))
     rows = pairs.reshape(-1, pairs.shape[-1])
     split = split_rows(rows)
