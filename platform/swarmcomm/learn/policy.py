@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from swarmcomm.learn.products import product
 from swarmcomm.learn.sparse_inputs import SplitRows, split_rows
 from swarmcomm.learn.tanh import linear_tanh, tanh
 
@@ -337,7 +338,7 @@ class _LinearizedStages(NamedTuple):
                     _add_product_transposed(weight_grads[k], g, self.inputs[k][rows])
                 bias_grads[k].add_(g.sum(0))
                 if k > 0 or need_input:
-                    g = g.mm(self.weights[k])
+                    g = product(g, self.weights[k])
             if input_grad is not None:
                 input_grad[rows] = g
         if first_grad_t is not None:

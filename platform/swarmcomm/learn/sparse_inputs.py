@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from numba import njit
 
+from swarmcomm.learn.products import product
 from swarmcomm.learn.tanh import tanh_scalar
 
 DENSE_COLUMN = 0.5
@@ -54,10 +55,7 @@ class SplitRows:
         """``x W^T + b`` ``[n, out]`` (``addmm``'s floats), or its tanh (`linear_tanh`'s);
         ``out``, contiguous, receives it."""
         dense, dense_weight = self.x[:, : self.split], weight.detach()[:, : self.split]
-        if out is None:
-            z = dense.mm(dense_weight.t())
-        else:
-            z = torch.mm(dense, dense_weight.t(), out=out)
+        z = product(dense, dense_weight.t(), out=out)
         weight_t = weight.detach().t().contiguous()  # [D, out]: a column's weights side by side
         _add_sparse_rows_bias(
             z.numpy(), self.x.numpy(), self.split, weight_t.numpy(),
