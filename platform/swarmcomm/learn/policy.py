@@ -307,7 +307,9 @@ class _LinearizedStages(NamedTuple):
                     dz = F.linear(self.inputs[k][rows], tangents[2 * k], tangents[2 * k + 1])
                 if d is not None:
                     dz = dz.addmm_(d, weight.t())
-                d = torch.ops.aten.tanh_backward(dz, self.outputs[k][rows]) if self.tanh[k] else dz
+                d = dz
+                if self.tanh[k]:
+                    d = _times_tanh_slope(dz, self.outputs[k][rows], in_place=True)
             result[rows] = d
         return result
 
@@ -328,23 +330,32 @@ class _LinearizedStages(NamedTuple):
         )
         input_grad = cotangent.new_empty(n, self.weights[0].shape[1]) if need_input else None
         for rows in _row_pieces(n, cotangent.device):
-            g = cotangent[rows]
+            g, ours = cotangent[rows], False  # ours: an array of this pass, not the caller's
             for k in reversed(range(len(self.weights))):
                 if self.tanh[k]:
-                    g = torch.ops.aten.tanh_backward(g, self.outputs[k][rows])
+                    g = _times_tanh_slope(g, self.outputs[k][rows], in_place=ours)
                 if k == 0 and split is not None:
                     split.rows(rows.start, rows.stop).add_weight_gradient_t(first_grad_t, g)
                 else:
                     _add_product_transposed(weight_grads[k], g, self.inputs[k][rows])
                 bias_grads[k].add_(g.sum(0))
                 if k > 0 or need_input:
-                    g = product(g, self.weights[k])
+                    g, ours = product(g, self.weights[k]), True
             if input_grad is not None:
                 input_grad[rows] = g
         if first_grad_t is not None:
             weight_grads[0] = first_grad_t.t().contiguous()
         grads = [grad for pair in zip(weight_grads, bias_grads, strict=True) for grad in pair]
         return grads, input_grad
+
+
+def _times_tanh_slope(g: torch.Tensor, y: torch.Tensor, in_place: bool) -> torch.Tensor:
+    """``g (1 - y^2)``: a cotangent or tangent ``g`` through a tanh whose outputs are ``y``
+    (torch's ``tanh_backward``). ``in_place`` writes it over ``g``, an array just computed and
+    still in the caches, where a new one would come from memory."""
+    if in_place:
+        return torch.ops.aten.tanh_backward.grad_input(g, y, grad_input=g)
+    return torch.ops.aten.tanh_backward(g, y)
 
 
 def _encode(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
