@@ -5,7 +5,7 @@ import torch
 
 from swarmcomm.env import make_env
 from swarmcomm.learn import HistoryNet, HistoryPolicy, ValueNet
-from swarmcomm.learn.policy import EpisodeActor
+from swarmcomm.learn.policy import EpisodeActor, _LinearizedStages
 
 
 def test_policy_is_equivariant_under_permuting_robots():
@@ -88,3 +88,17 @@ def test_the_trajectory_distribution_keeps_its_scale_in_memory_with_the_same_flo
     (mine, my_grads), (theirs, their_grads) = values
     assert torch.equal(mine, theirs)
     assert all(torch.equal(a, b) for a, b in zip(my_grads, their_grads, strict=True))
+
+
+def test_a_linearized_pass_leaves_its_inputs_as_they_were():
+    """The passes take the tanh's slope in place over arrays of their own, never over the
+    tangent or cotangent they are given."""
+    torch.manual_seed(0)
+    net = HistoryNet(history=2, pair_dim=43, out_dim=2)
+    with torch.no_grad():
+        _, encoder = _LinearizedStages.of(net.encoder_stages(), torch.randn(300, 43))
+    cotangent, tangent = torch.randn(300, 16), torch.randn(300, 43)
+    given = cotangent.clone(), tangent.clone()
+    encoder.pull(cotangent)
+    encoder.push([torch.randn_like(p) for p in net.pair_encoder.parameters()], tangent)
+    assert torch.equal(cotangent, given[0]) and torch.equal(tangent, given[1])
