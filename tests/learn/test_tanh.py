@@ -1,9 +1,12 @@
 """The compiled tanh: torch's values to float rounding, torch's gradient, torch's edge cases."""
 
+import numpy as np
+import pytest
 import torch
 import torch.nn.functional as F
+from numba import njit
 
-from swarmcomm.learn.tanh import linear_tanh, tanh
+from swarmcomm.learn.tanh import _tanh_kernel, linear_tanh, tanh, tanh_scalar
 
 
 def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -62,3 +65,33 @@ def test_linear_tanh_is_the_layer_bit_for_bit_with_its_gradients():
         assert torch.equal(fused, unfused)
     with torch.no_grad():
         assert torch.equal(linear_tanh(x, weight, bias), grads[1][0])
+
+
+@njit(error_model="numpy")  # no fastmath: each multiply and add rounded on its own
+def _unfused_tanh(x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(x.size):
+        out[i] = tanh_scalar(x[i])
+
+
+def _tanh_kernel_differences(stride: int) -> int:
+    """Float32 inputs in [0, 9.3] (every ``stride``-th one; the tanh is odd) where the kernel,
+    whose multiply-adds fuse, rounds otherwise than the same fraction unfused."""
+    end = int(np.array(9.3, dtype=np.float32).view(np.uint32))
+    differences = 0
+    for start in range(0, end, stride << 24):
+        x = np.arange(start, min(start + (stride << 24), end), stride, dtype=np.uint32)
+        x = x.view(np.float32)
+        fused, unfused = np.empty_like(x), np.empty_like(x)
+        _tanh_kernel(x, fused)
+        _unfused_tanh(x, unfused)
+        differences += int(np.count_nonzero(fused != unfused))
+    return differences
+
+
+def test_the_kernels_fused_multiply_adds_round_as_the_unfused_fraction():
+    assert _tanh_kernel_differences(stride=97) == 0
+
+
+@pytest.mark.slow
+def test_the_kernels_fused_multiply_adds_round_as_the_unfused_fraction_on_every_float():
+    assert _tanh_kernel_differences(stride=1) == 0

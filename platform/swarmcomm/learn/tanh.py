@@ -59,15 +59,17 @@ def tanh_scalar(x: np.float32) -> np.float32:
 
 # The loops vectorize (8 float64 lanes with AVX-512) given error_model="numpy" (no
 # zero-division check) and an ``out`` apart from the inputs: where they overlap, LLVM's run-time
-# check falls back to a scalar loop, 7x slower. So the kernels never work in place.
-@njit(cache=True, error_model="numpy")
+# check falls back to a scalar loop, 7x slower. So the kernels never work in place. fastmath
+# "contract" lets the polynomials' multiply-adds fuse (0.85x the time); rounded to float32, the
+# result is the unfused one's for every float32 input (tests/learn/test_tanh.py checks them all).
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
 def _tanh_kernel(x: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = tanh(x[i])`` for flat float32 arrays."""
     for i in range(x.size):
         out[i] = tanh_scalar(x[i])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
 def _bias_tanh_kernel(z: np.ndarray, bias: np.ndarray, out: np.ndarray) -> None:
     """``out[i, j] = tanh(z[i, j] + bias[j])`` (the sum in float32) for ``[n, m]`` float32
     arrays and bias ``[m]``."""
