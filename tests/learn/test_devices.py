@@ -15,7 +15,7 @@ import swarmcomm.learn.trainer as trainer_module
 from helpers import client_for
 from swarmcomm.learn import TrainConfig, Trainer, budget
 from swarmcomm.learn.devices import describe_device, resolve_device
-from swarmcomm.learn.policy import HistoryPolicy
+from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.executors import RayExecutor, make_executor
 from swarmcomm.runs.registry import ExperimentError, load_sweep, run_key

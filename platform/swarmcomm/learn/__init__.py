@@ -1,4 +1,6 @@
-"""Learning: the weight-sharing history policy, TRPO with parameter sharing, GAE, the trainer.
+"""Learning, by job: `models` (the networks, plain modules, by name), `update` (TRPO, the value
+fit, GAE: defined by autograd), `accelerate` (the fast path for the networks it supports),
+`backends` (which of the two a run uses), and the trainer.
 
 The configuration is imported at once; everything that needs torch on first use, so that
 reading the store (the dashboard, ``platform status``) does not pay for importing torch. (No
@@ -13,15 +15,17 @@ from swarmcomm.learn.config import BUDGETS, TrainConfig, budget
 _LAZY = {
     "evaluate_policy": "swarmcomm.learn.evaluate",
     "evaluate_random": "swarmcomm.learn.evaluate",
-    "gae": "swarmcomm.learn.advantages",
-    "HistoryNet": "swarmcomm.learn.policy",
-    "HistoryPolicy": "swarmcomm.learn.policy",
-    "ValueNet": "swarmcomm.learn.policy",
+    "gae": "swarmcomm.learn.update.advantages",
+    "HistoryNet": "swarmcomm.learn.models.history",
+    "HistoryPolicy": "swarmcomm.learn.models.policy",
+    "ValueNet": "swarmcomm.learn.models.value",
     "Trainer": "swarmcomm.learn.trainer",
     "load_policy": "swarmcomm.learn.trainer",
-    "conjugate_gradient": "swarmcomm.learn.trpo",
-    "fisher_vector_product": "swarmcomm.learn.trpo",
-    "trpo_step": "swarmcomm.learn.trpo",
+    "choose_backend": "swarmcomm.learn.backends",
+    "supports": "swarmcomm.learn.accelerate.stages",
+    "conjugate_gradient": "swarmcomm.learn.update.trpo",
+    "fisher_vector_product": "swarmcomm.learn.update.trpo",
+    "trpo_step": "swarmcomm.learn.update.trpo",
 }
 
 

@@ -7,11 +7,16 @@ from functools import cache
 from typing import TYPE_CHECKING
 
 from swarmcomm.learn.devices import check_device_name
+from swarmcomm.learn.models.registry import get_network
 
 if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on first use
     from swarmcomm.env import EnvConfig
 
 CRITICS = ("local", "central")
+UPDATE_BACKENDS = ("auto", "autograd", "fast")
+KEYED_FROM_DEFAULT = {"network": "history", "update_backend": "auto"}
+"""Fields added after run keys were first recorded: a run key leaves each out at this default
+value, so every cell recorded before keeps its key (`swarmcomm.runs.registry.run_key`)."""
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
 
 
@@ -22,7 +27,9 @@ class TrainConfig:
     Environment (see `swarmcomm.env.EnvConfig`): ``task`` ... ``substeps``.
     Policy (paper, Section 4.3): each (action, observation) pair -> ``pair_hidden`` ->
     ``pair_embedding`` units (shared weights), the ``history`` embeddings concatenated ->
-    ``head_hidden`` -> 2 wheel means; tanh activations; state-independent log-std.
+    ``head_hidden`` -> 2 wheel means; tanh activations; state-independent log-std: the
+    ``network`` ``history``; others are registered (`swarmcomm.learn.models`, `platform list`).
+    ``update_backend`` says how the update is computed (`swarmcomm.learn.backends`).
     TRPO defaults follow the authors' later code (max_kl 0.01, cg_iters 10, cg_damping 0.1,
     gamma 0.99, lambda 0.98, 5 value epochs).
 
@@ -63,6 +70,8 @@ class TrainConfig:
     """arenas simulated at once"""
     episodes_per_iter: int = 16
     """episodes per iteration (a multiple of n_envs)"""
+    network: str = "history"
+    """the policy's and the local value's network (`platform list`)"""
     pair_hidden: int = 128
     """units of the first layer applied to each (action, observation) pair"""
     pair_embedding: int = 16
@@ -101,6 +110,9 @@ class TrainConfig:
     """running standardization of the policy's and value's inputs (a departure)"""
     skip_unrewarded: bool = False
     """no policy step on a batch without a single nonzero reward (a departure)"""
+    update_backend: str = "auto"
+    """how the update is computed: autograd (any network), fast (the accelerators, for the
+    networks they support), auto (fast where supported, else autograd)"""
     checkpoint_every: int = 10
     """iterations between checkpoints"""
     torch_threads: int = 1
@@ -142,6 +154,14 @@ class TrainConfig:
             value = getattr(self, name)
             if not 0 < value <= 1:
                 raise ValueError(f"{name} must be in (0, 1], got {value!r}")
+        if self.update_backend not in UPDATE_BACKENDS:
+            raise ValueError(
+                f"update_backend must be one of {', '.join(UPDATE_BACKENDS)}, "
+                f"got {self.update_backend!r}"
+            )
+        if not isinstance(self.network, str):
+            raise ValueError(f"network must be a network's name, got {self.network!r}")
+        get_network(self.network)  # ValueError naming the registered ones
         if self.critic not in CRITICS:
             raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {self.critic!r}")
         for name in ("obs_norm", "skip_unrewarded"):

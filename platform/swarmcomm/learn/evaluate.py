@@ -3,9 +3,10 @@
 import numpy as np
 
 from swarmcomm.env import SwarmEnv
+from swarmcomm.learn.backends import choose_backend
 from swarmcomm.learn.config import TrainConfig
+from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.learn.play import ControllerFactory, mean_actions, play, uniform_random
-from swarmcomm.learn.policy import HistoryPolicy
 from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS, ChainController
 from swarmcomm.tasks import metric_names
 
@@ -16,9 +17,11 @@ def evaluate_policy(
     """Average undiscounted return and task metrics of ``episodes`` deterministic episodes.
 
     The arena and every other setting stay as trained; only the number of robots changes, which
-    the histogram protocols allow because their observation size does not depend on it.
+    the histogram protocols allow because their observation size does not depend on it. The
+    means are computed as in training (``config.update_backend`` for this policy).
     """
-    act = mean_actions(policy)
+    backend, _ = choose_backend(config.update_backend, policy)  # the floats it trained with
+    act = mean_actions(policy, backend)
     return evaluate_controller(lambda env: act, config, n_agents, episodes, seed)
 
 

@@ -50,13 +50,17 @@ def play(
     return Episode(np.asarray(rewards, dtype=np.float64).reshape(steps, env.n_envs), frames, info)
 
 
-def mean_actions(policy) -> Controller:
-    """A `swarmcomm.learn.HistoryPolicy`'s deterministic actions (its Gaussian's means)."""
+def mean_actions(policy, backend=None) -> Controller:
+    """A `swarmcomm.learn.HistoryPolicy`'s deterministic actions (its Gaussian's means), by
+    ``backend`` (an `UpdateBackend`: the one a run trained with; None: the policy's own)."""
     import torch
 
     def act(obs: np.ndarray) -> np.ndarray:
+        windows = torch.from_numpy(obs)
         with torch.no_grad():
-            return policy.mean_action(torch.from_numpy(obs)).numpy()
+            if backend is None:
+                return policy.mean_action(windows).numpy()
+            return backend.mean_action(policy, windows).numpy()
 
     return act
 

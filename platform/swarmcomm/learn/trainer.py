@@ -21,17 +21,14 @@ import torch
 
 from swarmcomm.env import SwarmEnv
 from swarmcomm.host_memory import keep_large_blocks
-from swarmcomm.learn.advantages import gae
+from swarmcomm.learn.backends import choose_backend
 from swarmcomm.learn.config import OBS_NORM_CLIP, TrainConfig
 from swarmcomm.learn.devices import resolve_device, to_cpu
-from swarmcomm.learn.policy import (
-    CentralValueNet,
-    EpisodeActor,
-    HistoryPolicy,
-    StandardizedValue,
-    ValueNet,
-)
-from swarmcomm.learn.trpo import Batch, TRPOStats, explained_variance, fit_value, trpo_step
+from swarmcomm.learn.models.policy import HistoryPolicy
+from swarmcomm.learn.models.value import CentralValueNet, StandardizedValue, ValueNet
+from swarmcomm.learn.update.advantages import gae
+from swarmcomm.learn.update.trpo import Batch, TRPOStats, trpo_step
+from swarmcomm.learn.update.value_fit import explained_variance, fit_value
 from swarmcomm.tasks import metric_names
 
 
@@ -93,6 +90,9 @@ class Trainer:
     stop raised there leaves nothing half-done (an exception raised from a signal handler in
     the middle of torch or numba code can be turned into another error, or leave torch's grad
     mode switched off); `swarmcomm.runs.train` sets it to `swarmcomm.runs.stopping.check`.
+
+    ``backend`` computes the update (`swarmcomm.learn.backends`: ``config.update_backend``
+    for these networks; ``backend_reason`` says why it was chosen).
     """
 
     def __init__(self, config: TrainConfig) -> None:
@@ -109,6 +109,7 @@ class Trainer:
             "pair_hidden": config.pair_hidden,
             "pair_embedding": config.pair_embedding,
             "head_hidden": config.head_hidden,
+            "network": config.network,
         }
         self.policy = HistoryPolicy(
             history, pair_dim, self.env.act_dim, init_log_std=config.init_log_std, **sizes
@@ -118,6 +119,11 @@ class Trainer:
             if config.critic == "central"
             else ValueNet(history, pair_dim, **sizes)
         )
+        self.backend, self.backend_reason = choose_backend(
+            config.update_backend, self.policy, self.value
+        )
+        if config.obs_norm and not hasattr(self.policy.net, "set_input_statistics"):
+            raise ValueError(f"obs_norm: network {config.network!r} cannot standardize inputs")
         # Initialized on the CPU from the seed, then moved: the same initial weights everywhere.
         self.policy.to(self.device)
         self.value.to(self.device)
@@ -164,7 +170,7 @@ class Trainer:
         rewards = np.empty((steps, env.n_envs), dtype=np.float32)
         states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
         std = self.actor.log_std.detach().cpu().exp()
-        actor = EpisodeActor(self.actor.net)
+        actor = self.backend.actor(self.actor)
         for t in range(steps):
             histories[t] = obs
             if central:
@@ -219,8 +225,7 @@ class Trainer:
         rewarded = float((rollout.rewards != 0).mean())
         skipped = cfg.skip_unrewarded and rewarded == 0
         if skipped:
-            with torch.no_grad():
-                entropy = self.policy.trajectory_distribution(pairs).entropy().sum(-1).mean()
+            entropy = self.backend.distribution(self.policy, pairs).entropy().sum(-1).mean()
             stats = TRPOStats(0.0, float(entropy), 0.0, 0, False)
         else:
             stats = trpo_step(
@@ -233,6 +238,7 @@ class Trainer:
                 cfg.line_search_steps,
                 cfg.line_search_backtrack,
                 self.generator,
+                self.backend,
             )
         self.stop_point()
         if cfg.critic == "central":  # one value per arena: its robots share the return
@@ -245,6 +251,7 @@ class Trainer:
             cfg.value_epochs,
             cfg.value_minibatch,
             self.generator,
+            self.backend,
         )
         self._refresh_actor()
         return {
@@ -264,16 +271,15 @@ class Trainer:
         self, rollout: Rollout, pairs: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The value's inputs, its values ``[T, B]`` and bootstrap values ``[B]`` per robot."""
-        n_agents = self.env.n_agents
-        with torch.no_grad():
-            if self.config.critic == "central":
-                states = self._to_device(rollout.states)  # [T, M, G]
-                values = self.value.trajectories(states).repeat_interleave(n_agents, dim=1)
-                last = self.value(self._to_device(rollout.final_states))
-                return states, values, last.repeat_interleave(n_agents)
-            values = self.value.trajectories(pairs)
-            last = self.value(self._to_device(rollout.final_histories)).reshape(-1)
-            return pairs, values, last
+        n_agents, backend = self.env.n_agents, self.backend
+        if self.config.critic == "central":
+            states = self._to_device(rollout.states)  # [T, M, G]
+            values = backend.values(self.value, states).repeat_interleave(n_agents, dim=1)
+            last = backend.value_of(self.value, self._to_device(rollout.final_states))
+            return states, values, last.repeat_interleave(n_agents)
+        values = backend.values(self.value, pairs)
+        last = backend.value_of(self.value, self._to_device(rollout.final_histories)).reshape(-1)
+        return pairs, values, last
 
     def _update_input_statistics(self, pairs: torch.Tensor) -> None:
         """Fold this batch into the running input moments; both networks standardize with them."""
@@ -373,6 +379,7 @@ def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:
         config.pair_embedding,
         config.head_hidden,
         config.init_log_std,
+        config.network,
     )
     policy.load_state_dict(state["policy"])
     return config, policy

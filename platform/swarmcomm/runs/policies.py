@@ -13,7 +13,7 @@ from pathlib import Path
 import torch
 
 from swarmcomm.learn import TrainConfig, load_policy
-from swarmcomm.learn.policy import HistoryPolicy
+from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.runs.tracking import load_checkpoint, open_store
 from swarmcomm.tasks import get_task, metric_names
 

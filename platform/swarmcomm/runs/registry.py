@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from swarmcomm.learn import TrainConfig, budget
+from swarmcomm.learn.config import KEYED_FROM_DEFAULT
 from swarmcomm.learn.devices import PLACEMENT_FIELDS
 from swarmcomm.plugins import PluginError, import_modules
 from swarmcomm.runs.experiment_file import (
@@ -67,6 +68,8 @@ SHORT_NAMES = {
     "pair_embedding": "pe",
     "head_hidden": "hh",
     "iterations": "it",
+    "network": "",
+    "update_backend": "",
 }
 
 
@@ -120,8 +123,13 @@ def list_sweeps() -> list[str]:
 
 def run_key(config: TrainConfig) -> str:
     """A stable hash of the resolved config (16 hex digits), placement excluded: a cell trained
-    on a GPU is the same cell as on a CPU."""
-    what = {k: v for k, v in config.to_dict().items() if k not in PLACEMENT_FIELDS}
+    on a GPU is the same cell as on a CPU. A field added since keys were first recorded is
+    left out at its default (`KEYED_FROM_DEFAULT`), so a cell keeps the key it had."""
+    what = {
+        k: v
+        for k, v in config.to_dict().items()
+        if k not in PLACEMENT_FIELDS and not (k in KEYED_FROM_DEFAULT and KEYED_FROM_DEFAULT[k] == v)
+    }
     canonical = json.dumps(what, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 

@@ -24,8 +24,8 @@ import numpy as np
 import torch
 from numba import njit
 
-from swarmcomm.learn.products import product
-from swarmcomm.learn.tanh import tanh_scalar
+from swarmcomm.learn.accelerate.products import product
+from swarmcomm.learn.accelerate.tanh import tanh_scalar
 
 DENSE_COLUMN = 0.5
 """A leading column with at least this fraction of non-zero entries is taken as dense."""

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from swarmcomm.learn.products import product
+from swarmcomm.learn.accelerate.products import product
 
 
 @pytest.mark.parametrize("inner, outer", [(11, 128), (16, 128), (2, 256), (128, 16), (1, 64)])

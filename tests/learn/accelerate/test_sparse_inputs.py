@@ -10,9 +10,12 @@ import torch.nn.functional as F
 from swarmcomm import make_env
 from swarmcomm.env import ACT_DIM
 from swarmcomm.learn import HistoryPolicy
-from swarmcomm.learn.policy import ValueNet
-from swarmcomm.learn.sparse_inputs import split_rows
-from swarmcomm.learn.tanh import linear_tanh
+from swarmcomm.learn.accelerate import forward
+from swarmcomm.learn.accelerate.backend import FAST
+from swarmcomm.learn.accelerate.jacobian import TrajectoryJacobian
+from swarmcomm.learn.accelerate.sparse_inputs import split_rows
+from swarmcomm.learn.accelerate.tanh import linear_tanh
+from swarmcomm.learn.models.value import ValueNet
 
 DENSE_COLUMNS = 11
 
@@ -83,7 +86,7 @@ def test_the_networks_passes_on_mostly_zero_pairs_are_the_dense_ones(rows, monke
     """The policy's trajectory forward and its Jacobian's products (`TrajectoryJacobian`) on
     mostly-zero pairs: the outputs and ``J v`` as with the dense products, bit for bit, and
     ``J^T u`` equal to rounding (the first weight's gradient sums in another order)."""
-    monkeypatch.setattr("swarmcomm.learn.policy.JACOBIAN_ROWS", rows)
+    monkeypatch.setattr("swarmcomm.learn.accelerate.jacobian.JACOBIAN_ROWS", rows)
     torch.manual_seed(0)
     policy = HistoryPolicy(2, 43)
     with torch.no_grad():
@@ -95,15 +98,15 @@ def test_the_networks_passes_on_mostly_zero_pairs_are_the_dense_ones(rows, monke
 
     def passes():
         with torch.no_grad():
-            jacobian = policy.net.trajectory_jacobian(pairs)
-            forward = policy.net.forward_trajectories(pairs)
-            return jacobian.outputs, forward, jacobian.jvp(tangents), jacobian.vjp(cotangent)
+            jacobian = TrajectoryJacobian(policy.net, pairs)
+            outputs = forward.forward_trajectories(policy.net, pairs)
+            return jacobian.outputs, outputs, jacobian.jvp(tangents), jacobian.vjp(cotangent)
 
-    outputs, forward, jv, jtu = passes()
-    monkeypatch.setattr("swarmcomm.learn.sparse_inputs.MAX_SPARSE_DENSITY", -1.0)
+    outputs, forwards, jv, jtu = passes()
+    monkeypatch.setattr("swarmcomm.learn.accelerate.sparse_inputs.MAX_SPARSE_DENSITY", -1.0)
     dense_outputs, dense_forward, dense_jv, dense_jtu = passes()
     assert torch.equal(outputs, dense_outputs)
-    assert torch.equal(forward, dense_forward)
+    assert torch.equal(forwards, dense_forward)
     assert torch.equal(jv, dense_jv)
     for grad, dense_grad in zip(jtu, dense_jtu, strict=True):
         torch.testing.assert_close(grad, dense_grad, rtol=1e-5, atol=1e-6)
@@ -114,9 +117,9 @@ def test_the_value_fits_error_on_mostly_zero_pairs_is_the_dense_one(monkeypatch)
     value = ValueNet(2, 43)
     pairs = mostly_zero_rows(500 * 8, 43).view(500, 8, 43)
     targets = torch.randn(500, 8)
-    loss = value.regression_gradients(pairs, targets)
+    loss = FAST.value_gradients(value, pairs, targets)
     grads = [p.grad.clone() for p in value.parameters()]
-    monkeypatch.setattr("swarmcomm.learn.sparse_inputs.MAX_SPARSE_DENSITY", -1.0)
-    assert torch.equal(value.regression_gradients(pairs, targets), loss)
+    monkeypatch.setattr("swarmcomm.learn.accelerate.sparse_inputs.MAX_SPARSE_DENSITY", -1.0)
+    assert torch.equal(FAST.value_gradients(value, pairs, targets), loss)
     for param, grad in zip(value.parameters(), grads, strict=True):
         torch.testing.assert_close(param.grad, grad, rtol=1e-5, atol=1e-7)

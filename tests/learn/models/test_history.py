@@ -1,11 +1,12 @@
 from unittest.mock import patch
 
 import numpy as np
+import pytest
 import torch
 
 from swarmcomm.env import make_env
-from swarmcomm.learn import HistoryNet, HistoryPolicy, ValueNet
-from swarmcomm.learn.policy import EpisodeActor, _LinearizedStages
+from swarmcomm.learn import HistoryPolicy, ValueNet
+from swarmcomm.learn.models.history import IncrementalActor
 
 
 def test_policy_is_equivariant_under_permuting_robots():
@@ -27,19 +28,23 @@ def test_parameter_count_does_not_depend_on_swarm_size():
     assert count == (43 * 128 + 128) + (128 * 16 + 16) + (32 * 64 + 64) + (64 * 2 + 2) + 2
 
 
-def test_the_episode_actor_acts_exactly_as_the_policy_on_every_steps_windows():
-    """Collection acts with `EpisodeActor` (older pairs' embeddings kept from earlier steps);
+NETWORKS = pytest.mark.parametrize("network", ["history", "history-relu", "history-layernorm"])
+
+
+@NETWORKS
+def test_the_incremental_actor_acts_exactly_as_the_policy_on_every_steps_windows(network):
+    """Collection acts with `IncrementalActor` (older pairs' embeddings kept from earlier steps);
     training recomputes the log-probabilities with the policy: the two must agree bit for bit,
     with and without input standardization."""
     for standardize in (False, True):
         env = make_env("edge", "2d", history=3, n_envs=2, episode_steps=6)
         torch.manual_seed(0)
-        policy = HistoryPolicy(3, env.pair_dim)
+        policy = HistoryPolicy(3, env.pair_dim, network=network)
         if standardize:
             policy.net.set_input_statistics(
                 torch.rand(env.pair_dim), torch.rand(env.pair_dim) + 0.5, clip=2.0
             )
-        actor = EpisodeActor(policy.net)
+        actor = IncrementalActor(policy.net)
         obs, rng = env.reset(), np.random.default_rng(0)
         for _ in range(6):
             windows = torch.from_numpy(obs)
@@ -49,15 +54,16 @@ def test_the_episode_actor_acts_exactly_as_the_policy_on_every_steps_windows():
             obs, *_ = env.step(rng.uniform(-1, 1, (2, env.n_agents, 2)).astype(np.float32))
 
 
-def test_trajectories_in_pieces_without_autograd_equal_one_piece():
+@NETWORKS
+def test_trajectories_in_pieces_without_autograd_equal_one_piece(network):
     """Without autograd `forward_trajectories` goes through the steps in cache-sized pieces;
     the outputs are those of the whole trajectories at once, exactly."""
     torch.manual_seed(0)
-    net = HistoryNet(history=3, pair_dim=43, out_dim=2)
+    net = HistoryPolicy(3, 43, network=network).net
     pairs = torch.randn(50, 30, 43)
     whole = net.forward_trajectories(pairs).detach()  # with autograd: one piece
     for samples in (30, 100, 450, 10**9):  # one step, several steps, an uneven last piece
-        with patch("swarmcomm.learn.policy.PIECE_SAMPLES", samples), torch.no_grad():
+        with patch("swarmcomm.learn.models.history.PIECE_SAMPLES", samples), torch.no_grad():
             assert torch.equal(net.forward_trajectories(pairs), whole)
 
 
@@ -88,17 +94,3 @@ def test_the_trajectory_distribution_keeps_its_scale_in_memory_with_the_same_flo
     (mine, my_grads), (theirs, their_grads) = values
     assert torch.equal(mine, theirs)
     assert all(torch.equal(a, b) for a, b in zip(my_grads, their_grads, strict=True))
-
-
-def test_a_linearized_pass_leaves_its_inputs_as_they_were():
-    """The passes take the tanh's slope in place over arrays of their own, never over the
-    tangent or cotangent they are given."""
-    torch.manual_seed(0)
-    net = HistoryNet(history=2, pair_dim=43, out_dim=2)
-    with torch.no_grad():
-        _, encoder = _LinearizedStages.of(net.encoder_stages(), torch.randn(300, 43))
-    cotangent, tangent = torch.randn(300, 16), torch.randn(300, 43)
-    given = cotangent.clone(), tangent.clone()
-    encoder.pull(cotangent)
-    encoder.push([torch.randn_like(p) for p in net.pair_encoder.parameters()], tangent)
-    assert torch.equal(cotangent, given[0]) and torch.equal(tangent, given[1])

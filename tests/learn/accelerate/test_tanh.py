@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from numba import njit
 
-from swarmcomm.learn.tanh import _tanh_kernel, linear_tanh, tanh, tanh_scalar
+from swarmcomm.learn.accelerate.tanh import _tanh_kernel, linear_tanh, tanh, tanh_scalar
 
 
 def _ulps_from_exact(values: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
