@@ -1,8 +1,8 @@
 """Named registries, and what other packages add to them: entry points, and the modules an
 experiment file names.
 
-Tasks, protocols and scripted controllers each live in a `Registry`: name -> item. A package
-extends swarmcomm without editing it by declaring entry points in its ``pyproject.toml``::
+Tasks, protocols, scripted controllers and networks each live in a `Registry`: name -> item.
+A package extends swarmcomm without editing it by declaring entry points in its ``pyproject.toml``::
 
     [project.entry-points."swarmcomm.tasks"]
     rendezvous = "my_swarm.rendezvous"            # a module that registers on import
@@ -10,13 +10,15 @@ extends swarmcomm without editing it by declaring entry points in its ``pyprojec
     nearest = "my_swarm.nearest"
     [project.entry-points."swarmcomm.controllers"]
     circle = "my_swarm.circle:CircleController"   # or the object itself
+    [project.entry-points."swarmcomm.networks"]
+    window-mlp = "my_swarm.window_mlp"             # registers with `register_network`
 
-An entry point names a module whose import registers (the `protocol` and `register_task`
-decorators), or an object the registry turns into an item (a `Protocol`, a task or a task class,
-a controller class). A registry loads its group's entry points before its first lookup, so each
-process that builds an environment (sweep and Ray workers, the dashboard, the CLI) sees the same
-items. The installed entry points are read once per process: a package installed later is seen
-by processes started after it.
+An entry point names a module whose import registers (the `protocol`, `register_task` and
+`register_network` decorators), or an object the registry turns into an item (a `Protocol`, a
+task or a task class, a controller class, a `Network`). A registry loads its group's entry
+points before its first lookup, so each process that builds an environment (sweep and Ray
+workers, the dashboard, the CLI) sees the same items. The installed entry points are read once
+per process: a package installed later is seen by processes started after it.
 """
 
 import functools
@@ -28,7 +30,7 @@ from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 from typing import Generic, TypeVar
 
-GROUPS = ("swarmcomm.tasks", "swarmcomm.protocols", "swarmcomm.controllers")
+GROUPS = ("swarmcomm.tasks", "swarmcomm.protocols", "swarmcomm.controllers", "swarmcomm.networks")
 T = TypeVar("T")
 
 

@@ -81,6 +81,13 @@ def protocol_names() -> list[str]:
     return list(available_protocols())
 
 
+def network_names() -> list[str]:
+    """The registered networks (`swarmcomm.learn.models`), the built-in ones first."""
+    from swarmcomm.learn.models import NETWORKS
+
+    return list(NETWORKS)
+
+
 def controller_names() -> list[str]:
     """``random`` and the registered scripted controllers (`SCRIPTED_CONTROLLERS`)."""
     from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS

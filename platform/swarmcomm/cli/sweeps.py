@@ -16,7 +16,7 @@ from swarmcomm.runs.paths import results_dir
 
 
 def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
-    listing = sub.add_parser("list", help="show the tasks and protocols")
+    listing = sub.add_parser("list", help="show the tasks, protocols, networks and sweeps")
     listing.set_defaults(func=run_list)
 
     sweep = sub.add_parser("sweep", help="train every cell of a named sweep (resumable)")
@@ -56,6 +56,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         for cell in cells:
             print(f"  {cell.sweep:14s} {cell.variant:10s} seed {cell.seed}  key {cell.key}")
         return 0
+    refuse_unsupported_backends(cells)
     from swarmcomm.runs.cell_states import cell_states
     from swarmcomm.runs.executors import make_executor
     from swarmcomm.runs.sweep import run_sweep
@@ -80,6 +81,26 @@ def run_sweep(args: argparse.Namespace) -> int:
                 why = states[cell.key].reason or "no reason recorded"
                 print(f"  failed: {cell.sweep}/{cell.variant} seed {cell.seed}: {why}")
     return 0 if counts["failed"] == 0 else 1
+
+
+def refuse_unsupported_backends(cells) -> None:
+    """`Unsupported` (exit 2, one line) before anything trains, for a cell that asks for
+    ``update_backend = "fast"`` on a network the accelerators do not support."""
+    asking = {
+        cell.config.with_overrides(seed=0): cell
+        for cell in cells
+        if cell.config.update_backend == "fast"
+    }
+    if not asking:
+        return
+    from swarmcomm.learn.accelerate.stages import Unsupported
+    from swarmcomm.learn.backends import planned_backend
+
+    for config, cell in asking.items():
+        try:
+            planned_backend(config)
+        except Unsupported as error:
+            raise Unsupported(f"cell {cell.sweep}/{cell.variant}: {error}") from None
 
 
 def run_status(args: argparse.Namespace) -> int:
@@ -167,13 +188,14 @@ def run_export(args: argparse.Namespace) -> int:
 
 
 def run_list(args: argparse.Namespace) -> int:
+    from swarmcomm.learn.models import NETWORKS
     from swarmcomm.protocols import available_protocols
     from swarmcomm.runs.registry import list_sweeps, load_sweep, unique_cells
     from swarmcomm.tasks import available_tasks
 
     sweeps = list_sweeps()
-    tasks, protocols = available_tasks(), available_protocols()
-    width = max(len(name) for name in [*tasks, *protocols, *sweeps])
+    tasks, protocols, networks = available_tasks(), available_protocols(), dict(NETWORKS)
+    width = max(len(name) for name in [*tasks, *protocols, *networks, *sweeps])
     print("tasks:")
     for name, task in tasks.items():
         print(f"  {name:{width}s}  {task.description}")
@@ -183,6 +205,9 @@ def run_list(args: argparse.Namespace) -> int:
     print("protocols:")
     for name, protocol in protocols.items():
         print(f"  {name:{width}s}  {protocol.description}")
+    print("networks:")
+    for name, network in networks.items():
+        print(f"  {name:{width}s}  {network.description}")
     print("sweeps:")
     for name in sweeps:
         sweep = load_sweep(name)

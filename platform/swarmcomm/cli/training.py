@@ -15,11 +15,12 @@ from swarmcomm.cli.options import (
     agents_list,
     config_overrides,
     controller_names,
+    network_names,
     one_of,
     positive_int,
 )
 from swarmcomm.cli.progress import make_progress, progress_bar
-from swarmcomm.learn.config import CRITICS
+from swarmcomm.learn.config import CRITICS, UPDATE_BACKENDS
 from swarmcomm.runs import stopping
 from swarmcomm.runs.stopping import SignalStop
 
@@ -31,7 +32,14 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     add_experiment(train, "swarmcomm")
     train.add_argument("--resume", metavar="RUN_ID", help="continue a run from its checkpoint")
     add_placement(train)
-    add_config_fields(train, {"task": tasks, "protocol": protocols, "critic": list(CRITICS)})
+    choices = {
+        "task": tasks,
+        "protocol": protocols,
+        "critic": list(CRITICS),
+        "network": LazyChoices(network_names),
+        "update_backend": list(UPDATE_BACKENDS),
+    }
+    add_config_fields(train, choices)
     train.set_defaults(func=run_train)
 
     evaluate = sub.add_parser(
@@ -78,6 +86,7 @@ def run_train(args: argparse.Namespace) -> int:
                 progress_bar(progress),
                 args.device or "auto",
                 args.rollout_device or "cpu",
+                log=progress.console.print,
             )
         print(f"run {run_id} resumed and finished")
         return 0
@@ -96,6 +105,7 @@ def run_train(args: argparse.Namespace) -> int:
             args.experiment,
             progress_bar(progress),
             on_start=started.append,
+            log=progress.console.print,
         )
     print(f"run {run_id} finished ({config.iterations} iterations)")
     print(run_id)

@@ -9,17 +9,20 @@ computes the same quantities for the networks the accelerators support, and refu
 
 from torch import nn
 
+from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.accelerate.stages import Unsupported, supports
-from swarmcomm.learn.config import UPDATE_BACKENDS
+from swarmcomm.learn.config import UPDATE_BACKENDS, TrainConfig
+from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.learn.models.value import ValueNet
 from swarmcomm.learn.update.backend import AUTOGRAD, UpdateBackend
 
 
 def choose_backend(
-    setting: str, policy: nn.Module, value: nn.Module | None = None
+    setting: str, policy: nn.Module, value: nn.Module | None = None, network: str = ""
 ) -> tuple[UpdateBackend, str]:
-    """The backend for ``setting`` and the networks, and one line saying why.
+    """The backend for ``setting`` and the networks, and one line saying why (``network``:
+    the networks' registered name, for the messages).
 
     A value that is not a history network (the centralized critic) is fitted by autograd under
     either backend and does not take part in the choice.
@@ -34,21 +37,63 @@ def choose_backend(
     problems = unsupported(policy, value)
     if not problems:
         return FAST, f"fast, as {'asked' if setting == 'fast' else 'the networks are supported'}"
+    named = f"network {network!r}" if network else "this network"
     if setting == "fast":
-        raise Unsupported(f"update_backend fast does not support this network: {problems}")
-    return AUTOGRAD, f"autograd: the fast path does not support the network ({problems})"
+        raise Unsupported(f"update_backend fast does not support {named}: {problems}")
+    return AUTOGRAD, f"autograd: the fast path does not support {named} ({problems})"
 
 
 def unsupported(policy: nn.Module, value: nn.Module | None) -> str:
     """What the accelerators do not support in the policy and a history value, as one line
-    (empty when both are supported)."""
-    policy_problems = supports(policy)
-    value_problems = supports(value) if isinstance(value, ValueNet) else []
-    if policy_problems == value_problems:
-        return "; ".join(policy_problems) + (" (policy and value)" if policy_problems else "")
-    problems = [f"policy: {problem}" for problem in policy_problems]
-    problems += [f"value: {problem}" for problem in value_problems]
-    return "; ".join(problems)
+    (empty when both are supported); layers of one kind are named together."""
+    problems = [f"policy: {problem}" for problem in supports(policy)]
+    if isinstance(value, ValueNet):
+        problems += [f"value: {problem}" for problem in supports(value)]
+    return summarize(problems)
 
 
-__all__ = ["Unsupported", "choose_backend", "unsupported"]
+def summarize(problems: list[str]) -> str:
+    """``["policy: head[1] is ReLU", "value: head[1] is ReLU"]`` -> ``"ReLU layers (head[1] of
+    the policy and the value); ..."``; other problems as they are, each once."""
+    by_kind: dict[str, dict[str, list[str]]] = {}  # kind -> owner -> places
+    others: list[str] = []
+    for problem in problems:
+        owner, _, rest = problem.partition(": ")
+        where, _, kind = rest.partition(" is ")
+        if kind and " " not in kind:  # "NAME is KIND": a module the accelerators do not know
+            by_kind.setdefault(kind, {}).setdefault(owner, []).append(where)
+        elif rest not in others:
+            others.append(rest)
+    parts = []
+    for kind, owners in by_kind.items():
+        places = list(owners.values())
+        if all(p == places[0] for p in places):
+            parts.append(
+                f"{kind} layers ({', '.join(places[0])} of the {' and the '.join(owners)})"
+            )
+        else:
+            listed = "; ".join(f"{', '.join(p)} of the {o}" for o, p in owners.items())
+            parts.append(f"{kind} layers ({listed})")
+    if by_kind:
+        parts[-1] += "; the fast path implements Linear and Tanh layers only"
+    return "; ".join(parts + others)
+
+
+def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
+    """The backend `Trainer` chooses for ``config``, and why, found before training: the
+    networks are built for the configuration's observation shape (no episode is run).
+
+    Raises:
+        Unsupported: ``update_backend`` is ``fast`` and the network is not supported.
+    """
+    env = SwarmEnv(config.env_config(n_envs=1))
+    history, pair_dim = env.observation_shape
+    sizes = {
+        "pair_hidden": config.pair_hidden,
+        "pair_embedding": config.pair_embedding,
+        "head_hidden": config.head_hidden,
+        "network": config.network,
+    }
+    policy = HistoryPolicy(history, pair_dim, env.act_dim, **sizes)
+    value = ValueNet(history, pair_dim, **sizes) if config.critic == "local" else None
+    return choose_backend(config.update_backend, policy, value, config.network)

@@ -120,7 +120,7 @@ class Trainer:
             else ValueNet(history, pair_dim, **sizes)
         )
         self.backend, self.backend_reason = choose_backend(
-            config.update_backend, self.policy, self.value
+            config.update_backend, self.policy, self.value, config.network
         )
         if config.obs_norm and not hasattr(self.policy.net, "set_input_statistics"):
             raise ValueError(f"obs_norm: network {config.network!r} cannot standardize inputs")

@@ -6,7 +6,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 from mlflow.tracking import MlflowClient
@@ -14,10 +14,10 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.learn import TrainConfig
 from swarmcomm.plugins import import_modules
 from swarmcomm.runs import stopping
-from swarmcomm.runs.cell_states import REASON_TAG
+from swarmcomm.runs.cell_states import NEVER_STARTED_TAG, REASON_TAG, CellState
 from swarmcomm.runs.liveness import HEARTBEAT_TAG, holder_tags
 from swarmcomm.runs.stopping import STOPPED_BY_TAG
-from swarmcomm.runs.tracking import open_store
+from swarmcomm.runs.tracking import experiment_id, open_store
 
 
 @dataclass(frozen=True)
@@ -145,3 +145,32 @@ def watch_parent(poll_s: float = 1.0) -> None:
 def _set_tags(client: MlflowClient, run_id: str, tags: dict[str, str]) -> None:
     for key, value in tags.items():
         client.set_tag(run_id, key, value)
+
+
+def record_failure(
+    client: MlflowClient, job: CellJob, state: CellState, error: BaseException
+) -> CellState:
+    """Put a worker's error on the cell's record; returns the cell's state after it.
+
+    A cell without a run of its own gets a FAILED run saying why; a run left RUNNING by a worker
+    that died without a word (killed, or its pool broke) is marked KILLED, so that it is resumed
+    at once; either way the run counts this attempt.
+    """
+    reason = f"{type(error).__name__}: {error}"[:5000]
+    if state.status == "running" and state.run_id:
+        client.set_terminated(state.run_id, "KILLED")
+        client.set_tag(state.run_id, "attempts", str(job.attempt))
+        return CellState("failed", state.run_id, job.attempt, state.iterations, reason=reason)
+    if state.status == "failed" and state.run_id and not state.never_started:
+        if state.attempts < job.attempt:  # the worker failed before it could count the attempt
+            client.set_tag(state.run_id, "attempts", str(job.attempt))
+        if state.reason is None:
+            client.set_tag(state.run_id, REASON_TAG, reason)
+        return replace(
+            state, attempts=max(state.attempts, job.attempt), reason=state.reason or reason
+        )
+    tags = {**cell_tags(job), REASON_TAG: reason, NEVER_STARTED_TAG: "true"}
+    exp_id = experiment_id(client, job.experiment)
+    run = client.create_run(exp_id, run_name=f"{job.variant}-failed", tags=tags)
+    client.set_terminated(run.info.run_id, "FAILED")
+    return CellState("failed", run.info.run_id, job.attempt, reason=reason, never_started=True)

@@ -126,12 +126,16 @@ def run_key(config: TrainConfig) -> str:
     on a GPU is the same cell as on a CPU. A field added since keys were first recorded is
     left out at its default (`KEYED_FROM_DEFAULT`), so a cell keeps the key it had."""
     what = {
-        k: v
-        for k, v in config.to_dict().items()
-        if k not in PLACEMENT_FIELDS and not (k in KEYED_FROM_DEFAULT and KEYED_FROM_DEFAULT[k] == v)
+        name: value
+        for name, value in config.to_dict().items()
+        if name not in PLACEMENT_FIELDS and not _at_unkeyed_default(name, value)
     }
     canonical = json.dumps(what, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def _at_unkeyed_default(name: str, value) -> bool:
+    return name in KEYED_FROM_DEFAULT and KEYED_FROM_DEFAULT[name] == value
 
 
 def is_sweep_file(name: str) -> bool:

@@ -24,25 +24,23 @@ import os
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import (
-    NEVER_STARTED_TAG,
-    REASON_TAG,
     SWEEP_EXPERIMENT,
     CellState,
     cell_states,
     shorter_run,
 )
-from swarmcomm.runs.cell_worker import CellJob, cell_tags, run_cell
+from swarmcomm.runs.cell_worker import CellJob, record_failure, run_cell
 from swarmcomm.runs.claims import Claim, Claims
 from swarmcomm.runs.invocations import record_invocation
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
-from swarmcomm.runs.tracking import experiment_id, open_store
+from swarmcomm.runs.tracking import open_store
 
 POLL_S = 2.0  # the shortest wait between two polls of the store
 MAX_POLL_S = 30.0  # the longest, far under the claims' and runs' `liveness.STALE_AFTER_S`
@@ -219,7 +217,7 @@ class _Driver:
             job = self.jobs.pop(key)
             error = future.exception()
             if error is not None and not isinstance(error, SignalStop):
-                states[key] = _record_failure(self.client, job, ended, error)
+                states[key] = record_failure(self.client, job, ended, error)
             else:  # ended, or stopped by a signal to its worker alone: resumed at once
                 states[key] = ended
             self.claims.release(key)  # only now: the run's end is in the store
@@ -335,35 +333,6 @@ def _stopped_here(state: CellState, future) -> bool:
         return True
     # A Ray task cancelled by its launcher ends with a KeyboardInterrupt in its run.
     return state.status == "failed" and (state.reason or "").startswith("KeyboardInterrupt")
-
-
-def _record_failure(
-    client: MlflowClient, job: CellJob, state: CellState, error: BaseException
-) -> CellState:
-    """Put a worker's error on the cell's record; returns the cell's state after it.
-
-    A cell without a run of its own gets a FAILED run saying why; a run left RUNNING by a worker
-    that died without a word (killed, or its pool broke) is marked KILLED, so that it is resumed
-    at once; either way the run counts this attempt.
-    """
-    reason = f"{type(error).__name__}: {error}"[:5000]
-    if state.status == "running" and state.run_id:
-        client.set_terminated(state.run_id, "KILLED")
-        client.set_tag(state.run_id, "attempts", str(job.attempt))
-        return CellState("failed", state.run_id, job.attempt, state.iterations, reason=reason)
-    if state.status == "failed" and state.run_id and not state.never_started:
-        if state.attempts < job.attempt:  # the worker failed before it could count the attempt
-            client.set_tag(state.run_id, "attempts", str(job.attempt))
-        if state.reason is None:
-            client.set_tag(state.run_id, REASON_TAG, reason)
-        return replace(
-            state, attempts=max(state.attempts, job.attempt), reason=state.reason or reason
-        )
-    tags = {**cell_tags(job), REASON_TAG: reason, NEVER_STARTED_TAG: "true"}
-    exp_id = experiment_id(client, job.experiment)
-    run = client.create_run(exp_id, run_name=f"{job.variant}-failed", tags=tags)
-    client.set_terminated(run.info.run_id, "FAILED")
-    return CellState("failed", run.info.run_id, job.attempt, reason=reason, never_started=True)
 
 
 def schedule(cells: list[Cell]) -> list[Cell]:

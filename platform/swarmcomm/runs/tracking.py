@@ -304,6 +304,10 @@ class RunRecorder:
         recorder.log_json(config, "config.json")
         return recorder
 
+    def log_params(self, params: dict[str, str]) -> None:
+        """Params beyond the config's (the same value again is accepted: a resumed run)."""
+        self.client.log_batch(self.run_id, params=[Param(k, str(v)) for k, v in params.items()])
+
     def log_metrics(self, metrics: dict[str, float], step: int) -> None:
         now = int(time.time() * 1000)
         batch = [Metric(k, float(v), now, step) for k, v in metrics.items()]

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
+from swarmcomm.learn.backends import planned_backend
 from swarmcomm.learn.devices import describe_device
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
@@ -19,6 +20,9 @@ from swarmcomm.runs.tracking import (
 )
 
 Progress = Callable[[int, int, dict[str, float]], None]
+UPDATE_PARAM = "update_backend_used"
+"""The param naming the update backend that trained the run (``fast`` or ``autograd``)."""
+UPDATE_REASON_TAG = "update_backend_reason"
 
 
 class StopTraining(Exception):
@@ -36,10 +40,16 @@ def train(
     progress: Progress | None = None,
     tags: dict[str, str] | None = None,
     on_start: Callable[[str], None] | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> str:
-    """Train from scratch; returns the MLflow run id (also given to ``on_start`` at once)."""
+    """Train from scratch; returns the MLflow run id (also given to ``on_start`` at once).
+
+    A configuration the chosen update backend cannot train (``update_backend = "fast"`` on a
+    network the accelerators do not support) raises `Unsupported` before any run is recorded.
+    """
+    planned_backend(config)
     recorder = _start_run(open_store(tracking_uri), config, experiment, tags or {}, on_start)
-    _drive(lambda: Trainer(config), recorder, [], progress)
+    _drive(lambda: Trainer(config), recorder, [], progress, log=log)
     return recorder.run_id
 
 
@@ -104,6 +114,7 @@ def resume(
     progress: Progress | None = None,
     device: str = "auto",
     rollout_device: str = "cpu",
+    log: Callable[[str], None] | None = None,
 ) -> str:
     """Continue a run from its last checkpoint, in the same MLflow run.
 
@@ -133,7 +144,7 @@ def resume(
         trainer.load_state_dict(state)
         return trainer
 
-    _drive(restored, recorder, list(state.get("curve", [])), progress, logged_through)
+    _drive(restored, recorder, list(state.get("curve", [])), progress, logged_through, log)
     return run_id
 
 
@@ -143,10 +154,12 @@ def _drive(
     curve: list[dict],
     progress: Progress | None,
     logged_through: int = 0,
+    log: Callable[[str], None] | None = None,
 ) -> None:
     """Iterate to the configured budget; on any error the run ends FAILED with the reason.
 
     ``logged_through``: iterations up to this one are in the store already (not logged again).
+    ``log`` receives a line saying which update backend trains the run, and why.
     """
     try:
         trainer = make_trainer()
@@ -156,8 +169,12 @@ def _drive(
             {
                 "device": describe_device(trainer.device),
                 "rollout_device": describe_device(trainer.rollout_device),
+                UPDATE_REASON_TAG: trainer.backend_reason,
             }
         )
+        recorder.log_params({UPDATE_PARAM: trainer.backend.name})
+        if log:
+            log(f"update backend: {trainer.backend_reason}")
         while trainer.iteration < config.iterations:
             metrics = trainer.iterate()
             if trainer.iteration > logged_through:

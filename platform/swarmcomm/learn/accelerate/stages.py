@@ -46,7 +46,7 @@ def stack_problems(stack: nn.Module, where: str) -> list[str]:
             if layer.bias is None:
                 problems.append(f"{name} is a Linear without a bias")
         elif kind is nn.Tanh:
-            if previous is not nn.Linear:
+            if previous in (None, nn.Tanh):
                 problems.append(f"{name} is a Tanh that does not follow a Linear")
         else:
             problems.append(f"{name} is {kind.__name__}")
