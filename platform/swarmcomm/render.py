@@ -1,16 +1,14 @@
 """Drawing one arena of a `SwarmEnv` as an RGB frame, and episodes as GIFs (Pillow)."""
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from swarmcomm.sim.robot import RobotSpec
 from swarmcomm.sim.sensors import ir_readings
-from swarmcomm.tasks.registry import Color
-
-if TYPE_CHECKING:
-    from swarmcomm.env import SwarmEnv
+from swarmcomm.tasks.registry import Color, Task
 
 BACKGROUND = (250, 250, 247)
 WALL = (60, 60, 60)
@@ -52,7 +50,23 @@ class ArenaCanvas:
         self._draw.ellipse([x - r, y - r, x + r, y + r], fill=fill, outline=outline)
 
 
-def render_arena(env: "SwarmEnv", env_index: int = 0, size: int = 480) -> np.ndarray:
+class ArenaConfig(Protocol):
+    arena_size: float  # m
+    radius: float  # m, the communication radius
+
+
+class DrawnEnv(Protocol):
+    """What drawing needs of an environment (a `swarmcomm.env.SwarmEnv` after ``reset``)."""
+
+    config: ArenaConfig
+    spec: RobotSpec
+    task: Task
+    positions: np.ndarray  # [n_envs, n_agents, 2] m
+    angles: np.ndarray  # [n_envs, n_agents] rad
+    points: np.ndarray | None  # [n_envs, n_points, 2] m
+
+
+def render_arena(env: DrawnEnv, env_index: int = 0, size: int = 480) -> np.ndarray:
     """Robots with headings, IR beams (to their hit points), communication radius rings, and
     what the task draws (`Task.draw`: e.g. the edge task's edges, the link task's points and link).
 

@@ -9,11 +9,13 @@ Supplementary sweeps (``--supplement edge-obs-long``) are trained after the grid
 files' budget and seeds, and get their own figure, table and claims.
 
 `spec` holds what is reproduced, as data (`PAPER`); `pipeline` the generic steps; `blocks` the
-report's generated blocks. Reproducing another paper on this platform is one more `ReportSpec`.
+report's generated blocks; `run` the command, made of them. Reproducing another paper on this
+platform is one more `ReportSpec`.
 """
 
 from swarmcomm.reproduce.blocks import supplement_claims
-from swarmcomm.reproduce.pipeline import Context, Options, reproduce
+from swarmcomm.reproduce.pipeline import Context, Options
+from swarmcomm.reproduce.run import reproduce
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 
 __all__ = ["PAPER", "Context", "Options", "ReportSpec", "reproduce", "supplement_claims"]

@@ -1,5 +1,5 @@
 """What a reproduction reports, as data: the paper's here (`PAPER`); another paper's is one more
-`ReportSpec`, and `swarmcomm.reproduce.pipeline` runs either."""
+`ReportSpec`, and `swarmcomm.reproduce.run` runs either."""
 
 from collections.abc import Callable
 from dataclasses import dataclass
