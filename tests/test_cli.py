@@ -32,11 +32,40 @@ def test_bad_arguments_exit_2_without_traceback():
         assert "error" in out.stderr
 
 
-def test_list_shows_tasks_and_protocols(capsys):
+def test_list_shows_tasks_protocols_and_networks(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     for name in ("edge", "link", "sensor", "1d", "2d", "2dsp"):
         assert name in out
+    networks = out[out.index("networks:") : out.index("sweeps:")]
+    for name in ("history", "history-relu", "history-layernorm"):
+        assert f"  {name} " in networks
+
+
+def test_train_says_which_update_backend_trains_and_records_it(tmp_path, monkeypatch, capsys):
+    from swarmcomm.runs.tracking import open_store
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    for network, used in (("history", "fast"), ("history-layernorm", "autograd")):
+        assert main(["train", "--budget", "smoke", "--network", network]) == 0
+        out = capsys.readouterr().out
+        assert f"update backend: {used}" in out
+        params = open_store().get_run(out.strip().splitlines()[-1]).data.params
+        assert (params["network"], params["update_backend"]) == (network, "auto")
+        assert params["update_backend_used"] == used
+
+
+def test_fast_on_an_unsupported_network_stops_before_training_in_one_line(tmp_path):
+    env = dict(os.environ, SWARMCOMM_RESULTS=str(tmp_path / "results"))
+    args = ["train", "--budget", "smoke", "--network", "history-relu", "--update-backend", "fast"]
+    out = subprocess.run(
+        [sys.executable, "-m", "swarmcomm.cli", *args], capture_output=True, text=True, env=env
+    )
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and "Traceback" not in out.stderr
+    assert "update_backend fast does not support network 'history-relu'" in out.stderr
+    assert "ReLU layers" in out.stderr
+    assert not (tmp_path / "results").exists()  # no store, no run
 
 
 def test_every_train_config_field_is_a_documented_train_flag(tmp_path, monkeypatch, capsys):

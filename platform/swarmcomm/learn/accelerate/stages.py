@@ -34,7 +34,7 @@ class Unsupported(ValueError):
 def stack_problems(stack: nn.Module, where: str) -> list[str]:
     """What keeps ``stack`` (called ``where`` in messages) from being `Stage`s: empty when it
     is an `nn.Sequential` of `nn.Linear` layers with biases, each followed by at most one
-    `nn.Tanh`, without hooks."""
+    `nn.Tanh`, and `nn.Identity` layers anywhere, without hooks."""
     if type(stack) is not nn.Sequential:
         return [f"{where} is a {type(stack).__name__}, not an nn.Sequential"]
     problems = _hook_problems(stack, where)
@@ -48,11 +48,14 @@ def stack_problems(stack: nn.Module, where: str) -> list[str]:
         elif kind is nn.Tanh:
             if previous in (None, nn.Tanh):
                 problems.append(f"{name} is a Tanh that does not follow a Linear")
+        elif kind is nn.Identity:
+            kind = previous  # what follows it follows the layer before
         else:
             problems.append(f"{name} is {kind.__name__}")
         problems += _hook_problems(layer, name)
         previous = kind
-    if not len(stack) or type(stack[0]) is not nn.Linear:
+    layers = [layer for layer in stack if type(layer) is not nn.Identity]
+    if not layers or type(layers[0]) is not nn.Linear:
         problems.append(f"{where} does not begin with a Linear")
     return problems
 
@@ -63,7 +66,7 @@ def _hook_problems(module: nn.Module, name: str) -> list[str]:
 
 
 def stages_of(stack: nn.Sequential, where: str = "stack") -> list[Stage]:
-    """The stack's `Stage`s, read from its modules now (`Unsupported` if it is not such a
+    """The stack's `Stage`s, read from its modules now (an `nn.Identity` is no stage) (`Unsupported` if it is not such a
     stack: see `stack_problems`)."""
     problems = stack_problems(stack, where)
     if problems:
@@ -72,7 +75,7 @@ def stages_of(stack: nn.Sequential, where: str = "stack") -> list[Stage]:
     for layer in stack:
         if type(layer) is nn.Linear:
             stages.append(Stage(layer.weight, layer.bias, False))
-        else:  # a Tanh after the Linear before it
+        elif type(layer) is nn.Tanh:  # after the Linear before it
             stages[-1] = stages[-1]._replace(tanh=True)
     return stages
 
