@@ -27,6 +27,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import contextlib  # noqa: E402
+import importlib  # noqa: E402
 import json  # noqa: E402
 import multiprocessing  # noqa: E402
 import sys  # noqa: E402
@@ -39,13 +40,31 @@ import torch  # noqa: E402
 from torch.utils._python_dispatch import TorchDispatchMode  # noqa: E402
 from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
 
-import swarmcomm.learn.policy as policy_module  # noqa: E402
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
-from swarmcomm.learn import BUDGETS, TrainConfig, Trainer  # noqa: E402
-from swarmcomm.learn.advantages import gae  # noqa: E402
+from swarmcomm.learn import BUDGETS, TrainConfig, Trainer, gae, trpo_step  # noqa: E402
 from swarmcomm.learn.devices import describe_device, resolve_device  # noqa: E402
 from swarmcomm.learn.trainer import Rollout  # noqa: E402
-from swarmcomm.learn.trpo import fit_value, trpo_step  # noqa: E402
+
+fit_value = trainer_module.fit_value
+
+
+def first_module(*names: str):
+    """The first of these modules that the tree under test has (`versus.py` runs this script
+    against older trees, laid out otherwise), or None."""
+    for name in names:
+        try:
+            return importlib.import_module(name)
+        except ImportError:
+            continue
+    return None
+
+
+# The written-out Jacobian's module (its JACOBIAN_ROWS); the collection's actor class.
+jacobian_module = first_module("swarmcomm.learn.accelerate.jacobian", "swarmcomm.learn.policy")
+_actor_module = first_module("swarmcomm.learn.models.history", "swarmcomm.learn.policy")
+ACTOR_CLASS = getattr(_actor_module, "IncrementalActor", None) or getattr(
+    _actor_module, "EpisodeActor", None
+)
 
 PAPER_GRID_RUNS = 88  # 11 variants x 8 seeds (experiments/paper.toml)
 UPDATE_PARTS = {"trpo_step": trpo_step, "fit_value": fit_value, "gae": gae}  # the trainer's
@@ -121,12 +140,15 @@ def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
 
 def report_first_layer_inputs(rollout: Rollout) -> None:
     """How much of the first layer's input is zeros, and whether the update takes it sparse
-    (`swarmcomm.learn.sparse_inputs`): its products by the BLAS cover the dense columns only.
-    Silent for a tree without that module (`versus.py` runs this script against older trees)."""
-    try:
-        from swarmcomm.learn.sparse_inputs import split_rows
-    except ImportError:
+    (`swarmcomm.learn.accelerate.sparse_inputs`): its products by the BLAS cover the dense
+    columns only. Silent for a tree without that module (`versus.py` runs this script against
+    older trees)."""
+    sparse_inputs = first_module(
+        "swarmcomm.learn.accelerate.sparse_inputs", "swarmcomm.learn.sparse_inputs"
+    )
+    if sparse_inputs is None:
         return
+    split_rows = sparse_inputs.split_rows
     pairs = torch.from_numpy(np.ascontiguousarray(rollout.histories[..., -1, :]))
     rows = pairs.reshape(-1, pairs.shape[-1])
     split = split_rows(rows)
@@ -155,8 +177,8 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
     # A GPU takes the linearized passes in one piece of rows, where a CPU takes many.
     one_piece = contextlib.nullcontext()
-    if hasattr(policy_module, "JACOBIAN_ROWS"):
-        one_piece = unittest.mock.patch.object(policy_module, "JACOBIAN_ROWS", sys.maxsize)
+    if hasattr(jacobian_module, "JACOBIAN_ROWS"):
+        one_piece = unittest.mock.patch.object(jacobian_module, "JACOBIAN_ROWS", sys.maxsize)
     with parts_wrapped(counter.wrap, labels), one_piece, counter, flops:
         trainer.update(rollout)
     return counter.counts, float(flops.get_total_flops())
@@ -239,6 +261,8 @@ def report_flops(flops: float, update_s: float, device: torch.device) -> None:
 def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
     """Mean seconds per iteration of each part, and robot-steps/s, after one warm-up."""
     trainer = Trainer(config)
+    if hasattr(trainer, "backend_reason"):
+        print(f"update backend: {trainer.backend_reason}")
     watch = Stopwatch({trainer.device, trainer.rollout_device})
     env = trainer.env
     env.step = watch.wrap("simulation", env.step)
@@ -263,7 +287,7 @@ def measure(config: TrainConfig, iterations: int) -> dict[str, float]:
 def inference_timed(trainer: Trainer, watch: Stopwatch):
     """While inside, the collection's action means count as "inference" (code before
     `EpisodeActor` acted with the policy itself)."""
-    actor_class = getattr(policy_module, "EpisodeActor", None)
+    actor_class = ACTOR_CLASS
     if actor_class is None:
         trainer.actor.mean_action = watch.wrap("inference", trainer.actor.mean_action)
         yield
@@ -281,8 +305,12 @@ def inference_step_ms(config: TrainConfig, device: torch.device, repeats: int = 
     trainer = Trainer(config.with_overrides(device="cpu", rollout_device="cpu"))
     policy = trainer.policy.to(device)
     obs = trainer.env.reset()
-    actor_class = getattr(policy_module, "EpisodeActor", None)
-    act = policy.mean_action if actor_class is None else actor_class(policy.net).mean_action
+    if hasattr(trainer, "backend"):  # the actor of the run's update backend
+        act = trainer.backend.actor(policy).mean_action
+    elif ACTOR_CLASS is not None:
+        act = ACTOR_CLASS(policy.net).mean_action
+    else:
+        act = policy.mean_action
     with torch.no_grad():
         for _ in range(10):  # an episode actor's first step encodes whole windows, then the newest
             act(torch.from_numpy(obs).to(device)).cpu().numpy()
@@ -336,14 +364,18 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=1, help="trainers at once")
     parser.add_argument("--json", action="store_true", help="end with the figures as JSON")
     parser.add_argument("--profile", action="store_true", help="one update by operator (CPU)")
+    parser.add_argument("--update-backend", help="auto, autograd or fast (trees that have it)")
+    parser.add_argument("--network", help="a registered network (trees that have them)")
     args = parser.parse_args()
 
+    newer = {"update_backend": args.update_backend, "network": args.network}
     config = TrainConfig(
         task=args.task,
         protocol=args.protocol,
         history=args.history,
         device=args.device,
         rollout_device=args.rollout_device,
+        **{name: value for name, value in newer.items() if value is not None},
     )
     samples = config.episodes_per_iter * config.episode_steps * config.n_agents
     learner, actor = resolve_device(config.device), resolve_device(config.rollout_device)

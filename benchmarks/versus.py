@@ -4,6 +4,12 @@ package in turn, pair by pair, and the ratio (this tree / baseline) of each figu
     git worktree add ../baseline <commit>
     python benchmarks/versus.py ../baseline [--pairs 5] -- benchmarks/train_iteration.py --json
 
+Two settings of one tree the same way: the baseline is this tree (``.``) and ``--this-args``
+adds arguments to this side's runs only, e.g. the autograd update against the fast one::
+
+    python benchmarks/versus.py . --this-args="--update-backend autograd" \
+        -- benchmarks/train_iteration.py --json --update-backend fast
+
 The script is this tree's, run with ``PYTHONPATH`` set to one tree's ``platform/`` and then to
 the other's, alternately (baseline first), so both measure the same thing under the same load;
 its last output line must be a JSON object of figures (seconds: lower is better). The machine's
@@ -14,6 +20,7 @@ over the pairs of that pair's ratio, with the smallest and largest.
 import argparse
 import json
 import os
+import shlex
 import statistics
 import subprocess
 import sys
@@ -37,7 +44,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("baseline", type=Path, help="a checkout of the baseline commit")
     parser.add_argument("--pairs", type=int, default=5, help="baseline, this tree: how often")
-    parser.usage = "%(prog)s BASELINE [--pairs N] -- SCRIPT [ARGS...]"
+    parser.add_argument(
+        "--this-args", default="", help="arguments added to this tree's runs only (last wins)"
+    )
+    parser.usage = "%(prog)s BASELINE [--pairs N] [--this-args ARGS] -- SCRIPT [ARGS...]"
     argv = sys.argv[1:]
     split = argv.index("--") if "--" in argv else len(argv)
     args, command = parser.parse_args(argv[:split]), argv[split + 1 :]
@@ -48,7 +58,8 @@ def main() -> None:
         parser.error(f"{baseline} is not a checkout (no platform/swarmcomm)")
     pairs = []
     for index in range(args.pairs):
-        old, new = run_once(baseline, command), run_once(HERE, command)
+        old = run_once(baseline, command)
+        new = run_once(HERE, [*command, *shlex.split(args.this_args)])
         pairs.append((old, new))
         print(f"pair {index + 1}: " + ", ".join(f"{k} {new[k] / old[k]:.2f}" for k in old))
     print(f"\nthis tree / baseline, median of {args.pairs} pairs [min, max]:")

@@ -1,5 +1,5 @@
-"""``torch.mm`` against `swarmcomm.learn.products.product` on the update's product shapes, with
-outputs that the caches do not hold, on one core.
+"""``torch.mm`` against `swarmcomm.learn.accelerate.products.product` on the update's product
+shapes, with outputs that the caches do not hold, on one core.
 
     python benchmarks/wide_products.py [--rows 4096] [--rounds 25]
 
@@ -23,7 +23,7 @@ import time  # noqa: E402
 import torch  # noqa: E402
 
 from swarmcomm.host_memory import keep_large_blocks  # noqa: E402
-from swarmcomm.learn.products import product  # noqa: E402
+from swarmcomm.learn.accelerate.products import product  # noqa: E402
 
 SHAPES = {  # name -> (inner, outer) of a product [rows, inner] x [inner, outer]
     "pairs' dense columns -> 128 (11 -> 128)": (11, 128),

@@ -65,6 +65,7 @@ def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_e
     assert listing.returncode == 0, listing.stderr
     assert "rendezvous" in listing.stdout and "nearest" in listing.stdout
     assert "metric mean_distance" in listing.stdout
+    assert "window-mlp" in listing.stdout
 
     uri = f"sqlite:///{tmp_path / 'store.db'}"
     sweep_file = str(EXAMPLE / "rendezvous.toml")
@@ -73,6 +74,9 @@ def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_e
     )
     assert swept.returncode == 0, swept.stdout + swept.stderr
     assert "2 finished, 0 failed of 2 cells" in swept.stdout
+    networks = str(EXAMPLE / "networks.toml")
+    swept = platform(plugin_env, "sweep", networks, "--tracking-uri", uri, cwd=tmp_path)
+    assert "2 finished, 0 failed of 2 cells" in swept.stdout, swept.stdout + swept.stderr
 
     status = platform(plugin_env, "status", sweep_file, "--tracking-uri", uri, cwd=tmp_path)
     assert "finished 2" in status.stdout, status.stdout + status.stderr
@@ -141,6 +145,29 @@ def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path
     )
     assert swept.returncode == 0, swept.stdout + swept.stderr
     assert "1 finished, 0 failed of 1 cells" in swept.stdout
+
+
+def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_path):
+    """The example plugin's network module, named by an experiment file's ``imports``: the
+    sweep trains it in a fresh worker, and ``auto`` picks autograd for it."""
+    shutil.copy(EXAMPLE / "swarmcomm_rendezvous" / "window_mlp.py", tmp_path / "window_mlp.py")
+    (tmp_path / "mlp.toml").write_text(
+        'imports = ["window_mlp"]\nbudget = "smoke"\nseeds = 1\n'
+        '[grid]\nnetwork = ["window-mlp"]\n'
+    )
+    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
+    uri = f"sqlite:///{tmp_path / 'store.db'}"
+    args = ["sweep", str(tmp_path / "mlp.toml"), "--workers", "1", "--tracking-uri", uri]
+    swept = platform(env, *args, cwd=tmp_path.parent)
+    assert swept.returncode == 0, swept.stdout + swept.stderr
+    assert "1 finished, 0 failed of 1 cells" in swept.stdout
+    client = open_store(uri)
+    (run,) = client.search_runs(
+        [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'cell'"
+    )
+    assert run.data.params["network"] == "window-mlp"
+    assert run.data.params["update_backend_used"] == "autograd"
+    assert "the network is a WindowMLP, not a HistoryNet" in run.data.tags["update_backend_reason"]
 
 
 class OnlyInThisProcess(TaskBase):

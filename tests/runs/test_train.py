@@ -10,6 +10,7 @@ from swarmcomm.cli import main
 from swarmcomm.env import make_env
 from swarmcomm.learn import TrainConfig, Trainer
 from swarmcomm.learn.devices import PLACEMENT_FIELDS, describe_device, resolve_device
+from swarmcomm.runs.train import UPDATE_PARAM, UPDATE_REASON_TAG
 
 EVERY_METRIC = {
     "policy_std",
@@ -71,8 +72,11 @@ def test_train_smoke_writes_a_complete_mlflow_run(store, capsys):
     assert set(run.data.metrics) >= EVERY_METRIC
     assert [m.step for m in client.get_metric_history(run_id, "return_mean")] == [1, 2]
     config = TrainConfig().to_dict()
-    assert set(run.data.params) == set(config) - set(PLACEMENT_FIELDS)  # where: tags, not params
+    # where: tags, not params; what trained the update: a param of its own
+    assert set(run.data.params) == set(config) - set(PLACEMENT_FIELDS) | {UPDATE_PARAM}
     assert run.data.params["max_kl"] == "0.01"
+    assert run.data.params[UPDATE_PARAM] == "fast"  # the paper's network, auto
+    assert run.data.tags[UPDATE_REASON_TAG] == "fast, as the networks are supported"
     for tag in ("task", "protocol", "history", "seed", "git_commit", "swarmcomm_version"):
         assert tag in run.data.tags
     assert run.data.tags["device"] == describe_device(resolve_device("auto"))
