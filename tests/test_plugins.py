@@ -152,8 +152,7 @@ def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_pa
     sweep trains it in a fresh worker, and ``auto`` picks autograd for it."""
     shutil.copy(EXAMPLE / "swarmcomm_rendezvous" / "window_mlp.py", tmp_path / "window_mlp.py")
     (tmp_path / "mlp.toml").write_text(
-        'imports = ["window_mlp"]\nbudget = "smoke"\nseeds = 1\n'
-        '[grid]\nnetwork = ["window-mlp"]\n'
+        'imports = ["window_mlp"]\nbudget = "smoke"\nseeds = 1\n[grid]\nnetwork = ["window-mlp"]\n'
     )
     env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
     uri = f"sqlite:///{tmp_path / 'store.db'}"
