@@ -16,7 +16,7 @@ from swarmcomm.learn.scripted import SCRIPTED_CONTROLLERS
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.registry import load_sweep
 from swarmcomm.runs.sweep import cell_states, run_sweep
-from swarmcomm.runs.tracking import open_store
+from swarmcomm.runs.tracking import load_checkpoint, open_store
 from swarmcomm.sim.scene import Scene
 from swarmcomm.tasks import TASKS, Metric, TaskBase, register_task
 
@@ -148,11 +148,12 @@ def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path
 
 
 def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_path):
-    """The example plugin's network module, named by an experiment file's ``imports``: the
-    sweep trains it in a fresh worker, and ``auto`` picks autograd for it."""
+    """The example plugin's network module, named by an experiment file's ``imports``, with its
+    own option: the sweep trains it in a fresh worker, and ``auto`` picks autograd for it."""
     shutil.copy(EXAMPLE / "swarmcomm_rendezvous" / "window_mlp.py", tmp_path / "window_mlp.py")
     (tmp_path / "mlp.toml").write_text(
         'imports = ["window_mlp"]\nbudget = "smoke"\nseeds = 1\n[grid]\nnetwork = ["window-mlp"]\n'
+        "[overrides]\nnetwork_options = { hidden = 16 }\n"
     )
     env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
     uri = f"sqlite:///{tmp_path / 'store.db'}"
@@ -165,6 +166,9 @@ def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_pa
         [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'cell'"
     )
     assert run.data.params["network"] == "window-mlp"
+    assert run.data.params["network_options"] == "{'hidden': 16}"
+    policy = load_checkpoint(client, run.info.run_id)["policy"]
+    assert policy["net.layers.1.weight"].shape[0] == 16  # the option built the network
     assert run.data.params["update_backend_used"] == "autograd"
     assert "the network is a WindowMLP, not a HistoryNet" in run.data.tags["update_backend_reason"]
 

@@ -226,6 +226,9 @@ def add_config_fields(
         kind = hints[field.name]
         if kind is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help)
+        elif kind is dict:
+            help = f"{docs[field.name]} (default: none)"
+            group.add_argument(flag, nargs="+", type=option_item, metavar="NAME=VALUE", help=help)
         elif field.name in choices:
             group.add_argument(flag, **one_of(choices[field.name], field.name.upper(), help))
         else:
@@ -235,7 +238,25 @@ def add_config_fields(
 def config_overrides(args: argparse.Namespace) -> dict:
     """The `TrainConfig` fields given on the command line (see `add_config_fields`)."""
     names = [f.name for f in dataclasses.fields(TrainConfig)]
-    return {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+    given = {name: getattr(args, name) for name in names if getattr(args, name, None) is not None}
+    if "network_options" in given:
+        given["network_options"] = dict(given["network_options"])
+    return given
+
+
+def option_item(text: str) -> tuple[str, object]:
+    """An argument type: ``NAME=VALUE``, the value read as in an experiment file (TOML: ``3``,
+    ``0.5``, ``true``, ``"gelu"``; a bare word is a string)."""
+    import tomllib
+
+    name, equals, value = text.partition("=")
+    if not equals or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        parsed = tomllib.loads(f"value = {value}")["value"]
+    except tomllib.TOMLDecodeError:
+        parsed = value
+    return name.strip(), parsed
 
 
 def _flag_type(name: str, kind: type):

@@ -86,8 +86,10 @@ def run_sweep(args: argparse.Namespace) -> int:
 def refuse_unsupported_backends(cells) -> None:
     """`Unsupported` (exit 2, one line) before anything trains, for a cell that asks for
     ``update_backend = "fast"`` on a network the accelerators do not support."""
-    asking = {
-        cell.config.with_overrides(seed=0): cell
+    from swarmcomm.runs.registry import run_key
+
+    asking = {  # one cell of each configuration but its seed
+        run_key(cell.config.with_overrides(seed=0)): cell
         for cell in cells
         if cell.config.update_backend == "fast"
     }
@@ -96,9 +98,9 @@ def refuse_unsupported_backends(cells) -> None:
     from swarmcomm.learn.accelerate.stages import Unsupported
     from swarmcomm.learn.backends import planned_backend
 
-    for config, cell in asking.items():
+    for cell in asking.values():
         try:
-            planned_backend(config)
+            planned_backend(cell.config)
         except Unsupported as error:
             raise Unsupported(f"cell {cell.sweep}/{cell.variant}: {error}") from None
 
@@ -208,6 +210,9 @@ def run_list(args: argparse.Namespace) -> int:
     print("networks:")
     for name, network in networks.items():
         print(f"  {name:{width}s}  {network.description}")
+        for option in network.options:
+            default = f"default {option.default!r}"
+            print(f"  {'':{width}s}    option {option.name}: {option.doc} ({default})")
     print("sweeps:")
     for name in sweeps:
         sweep = load_sweep(name)

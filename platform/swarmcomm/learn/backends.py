@@ -93,6 +93,7 @@ def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
         "pair_embedding": config.pair_embedding,
         "head_hidden": config.head_hidden,
         "network": config.network,
+        "network_options": config.network_options,
     }
     policy = HistoryPolicy(history, pair_dim, env.act_dim, **sizes)
     value = ValueNet(history, pair_dim, **sizes) if config.critic == "local" else None

@@ -2,7 +2,7 @@
 
 import ast
 import inspect
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -14,7 +14,7 @@ if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on firs
 
 CRITICS = ("local", "central")
 UPDATE_BACKENDS = ("auto", "autograd", "fast")
-KEYED_FROM_DEFAULT = {"network": "history", "update_backend": "auto"}
+KEYED_FROM_DEFAULT = {"network": "history", "network_options": {}, "update_backend": "auto"}
 """Fields added after run keys were first recorded: a run key leaves each out at this default
 value, so every cell recorded before keeps its key (`swarmcomm.runs.registry.run_key`)."""
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
@@ -72,6 +72,8 @@ class TrainConfig:
     """episodes per iteration (a multiple of n_envs)"""
     network: str = "history"
     """the policy's and the local value's network (`platform list`)"""
+    network_options: dict = field(default_factory=dict)
+    """the network's own options, NAME=VALUE (`platform list` shows each network's)"""
     pair_hidden: int = 128
     """units of the first layer applied to each (action, observation) pair"""
     pair_embedding: int = 16
@@ -161,7 +163,9 @@ class TrainConfig:
             )
         if not isinstance(self.network, str):
             raise ValueError(f"network must be a network's name, got {self.network!r}")
-        get_network(self.network)  # ValueError naming the registered ones
+        if not isinstance(self.network_options, dict):
+            raise ValueError(f"network_options must be a table, got {self.network_options!r}")
+        get_network(self.network).resolve(self.network_options)  # names and types checked
         if self.critic not in CRITICS:
             raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {self.critic!r}")
         for name in ("obs_norm", "skip_unrewarded"):
@@ -219,10 +223,10 @@ def field_docs(cls: type) -> dict[str, str]:
     (an attribute docstring)."""
     body = ast.parse(inspect.getsource(cls)).body[0].body
     docs = {}
-    for field, after in zip(body, body[1:], strict=False):
+    for statement, after in zip(body, body[1:], strict=False):
         is_doc = isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-        if isinstance(field, ast.AnnAssign) and is_doc and isinstance(after.value.value, str):
-            docs[field.target.id] = after.value.value
+        if isinstance(statement, ast.AnnAssign) and is_doc and isinstance(after.value.value, str):
+            docs[statement.target.id] = after.value.value
     return docs
 
 

@@ -110,6 +110,7 @@ class Trainer:
             "pair_embedding": config.pair_embedding,
             "head_hidden": config.head_hidden,
             "network": config.network,
+            "network_options": config.network_options,
         }
         self.policy = HistoryPolicy(
             history, pair_dim, self.env.act_dim, init_log_std=config.init_log_std, **sizes
@@ -380,6 +381,7 @@ def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:
         config.head_hidden,
         config.init_log_std,
         config.network,
+        config.network_options,
     )
     policy.load_state_dict(state["policy"])
     return config, policy

@@ -69,6 +69,7 @@ SHORT_NAMES = {
     "head_hidden": "hh",
     "iterations": "it",
     "network": "",
+    "network_options": "",
     "update_backend": "",
 }
 
@@ -132,6 +133,13 @@ def run_key(config: TrainConfig) -> str:
     }
     canonical = json.dumps(what, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def _value_name(value) -> str:
+    """A grid value in a variant's name: a table (network_options) as its items."""
+    if isinstance(value, dict):
+        return "-".join(f"{k}{v}" for k, v in value.items()) or "defaults"
+    return str(value)
 
 
 def _at_unkeyed_default(name: str, value) -> bool:
@@ -255,7 +263,7 @@ def _load_grid(path, name, spec: ExperimentFile, seeds, budget_name, placement) 
     for arm, combo in itertools.product(arms or {"": {}}, itertools.product(*grid.values())):
         values = dict(zip(grid, combo, strict=True))
         names = [arm] if arm else []
-        names += [f"{SHORT_NAMES.get(a, a)}{values[a]}" for a in varying]
+        names += [f"{SHORT_NAMES.get(a, a)}{_value_name(values[a])}" for a in varying]
         variant = "-".join(names) or "default"
         for seed in range(n_seeds):
             settings = {**budget(chosen_budget), **spec.overrides, **arms.get(arm, {}), **values}

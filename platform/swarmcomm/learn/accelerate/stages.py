@@ -66,8 +66,8 @@ def _hook_problems(module: nn.Module, name: str) -> list[str]:
 
 
 def stages_of(stack: nn.Sequential, where: str = "stack") -> list[Stage]:
-    """The stack's `Stage`s, read from its modules now (an `nn.Identity` is no stage) (`Unsupported` if it is not such a
-    stack: see `stack_problems`)."""
+    """The stack's `Stage`s, read from its modules now (an `nn.Identity` is no stage;
+    `Unsupported` if it is not such a stack: see `stack_problems`)."""
     problems = stack_problems(stack, where)
     if problems:
         raise Unsupported("; ".join(problems))

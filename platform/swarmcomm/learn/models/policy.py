@@ -24,11 +24,12 @@ class HistoryPolicy(nn.Module):
         head_hidden: int = 64,
         init_log_std: float = -0.5,
         network: str = DEFAULT_NETWORK,
+        network_options: dict | None = None,
     ) -> None:
         super().__init__()
         shape = NetworkShape(history, pair_dim, act_dim, pair_hidden, pair_embedding, head_hidden)
         self.history = history
-        self.net = build_network(network, shape)
+        self.net = build_network(network, shape, network_options)
         with torch.no_grad():  # small initial means, as is usual for policy-gradient methods
             output = output_layer(self.net)
             output.weight.mul_(0.01)

@@ -6,13 +6,19 @@ A network is a plain `torch.nn.Module` mapping a robot's history window ``[..., 
 ``forward_trajectories(pairs [T, B, D]) -> [T, B, out_dim]`` (every step of whole trajectories,
 as `HistoryNet` does it, encoding each pair once); one without it is run on every step's window.
 
-A network is registered with a builder that takes a `NetworkShape`::
+A network is registered with a builder that takes a `NetworkShape` and the network's own
+options, each declared once (`NetworkOption`: its default and what it means); a run sets them
+with ``network_options`` (`swarmcomm.learn.TrainConfig`), checked against the declaration::
 
-    from swarmcomm.learn.models import NetworkShape, register_network
+    from swarmcomm.learn.models import NetworkOption, NetworkShape, register_network
 
-    @register_network("history-gelu", "the paper's network with GELU activations")
-    def history_gelu(shape: NetworkShape) -> nn.Module:
-        return HistoryNet(**shape.sizes(), activation=nn.GELU)
+    @register_network(
+        "history-gelu",
+        "the paper's network with GELU activations",
+        options=(NetworkOption("layer_norm", False, "a LayerNorm before each GELU"),),
+    )
+    def history_gelu(shape: NetworkShape, layer_norm: bool) -> nn.Module:
+        return HistoryNet(**shape.sizes(), activation=nn.GELU, layer_norm=layer_norm)
 
 The built-in networks are declared here by the dotted path of their builder, so that reading
 a config or listing the networks does not import torch; a user's package adds more through the
@@ -57,24 +63,63 @@ class NetworkShape:
         }
 
 
-Builder = Callable[[NetworkShape], "nn.Module"]
+Builder = Callable[..., "nn.Module"]  # (shape: NetworkShape, **options) -> module
+OptionValue = bool | int | float | str
+
+
+@dataclass(frozen=True)
+class NetworkOption:
+    """One option a network takes: its name, its default (whose type a value must have; an
+    integer is taken for a float) and what it means, for ``platform list``."""
+
+    name: str
+    default: OptionValue
+    doc: str
+
+    def check(self, value: object, network: str) -> OptionValue:
+        kind = type(self.default)
+        if kind is float and type(value) is int:
+            return float(value)
+        if type(value) is not kind:
+            raise ValueError(
+                f"network_options.{self.name} of network {network!r} must be a "
+                f"{kind.__name__} ({self.doc}), got {value!r}"
+            )
+        return value
 
 
 @dataclass(frozen=True)
 class Network:
-    """A registered network: its name, one line for ``platform list``, and its builder (a
-    callable, or the ``"module:function"`` path of one, imported on first use)."""
+    """A registered network: its name, one line for ``platform list``, its builder (a
+    callable, or the ``"module:function"`` path of one, imported on first use) and the options
+    the builder takes."""
 
     name: str
     description: str
     builder: Builder | str
+    options: tuple[NetworkOption, ...] = ()
 
-    def build(self, shape: NetworkShape) -> "nn.Module":
+    def resolve(self, given: dict[str, object]) -> dict[str, OptionValue]:
+        """Every option's value: ``given`` (checked: known names, the defaults' types) over the
+        defaults (ValueError naming the option and the allowed ones)."""
+        declared = {option.name: option for option in self.options}
+        unknown = sorted(set(given) - set(declared))
+        if unknown:
+            allowed = ", ".join(declared) or "none"
+            raise ValueError(
+                f"network {self.name!r} has no option(s) {unknown}; its options: {allowed}"
+            )
+        return {
+            name: option.check(given[name], self.name) if name in given else option.default
+            for name, option in declared.items()
+        }
+
+    def build(self, shape: NetworkShape, options: dict[str, object] | None = None) -> "nn.Module":
         builder = self.builder
         if isinstance(builder, str):
             module, _, function = builder.partition(":")
             builder = getattr(importlib.import_module(module), function)
-        return builder(shape)
+        return builder(shape, **self.resolve(options or {}))
 
 
 def _as_network(item: object) -> Network | None:
@@ -84,11 +129,13 @@ def _as_network(item: object) -> Network | None:
 NETWORKS: Registry[Network] = Registry("network", "swarmcomm.networks", _as_network)
 
 
-def register_network(name: str, description: str) -> Callable[[Builder], Builder]:
-    """Decorator: register ``builder`` as the network ``name``."""
+def register_network(
+    name: str, description: str, options: tuple[NetworkOption, ...] = ()
+) -> Callable[[Builder], Builder]:
+    """Decorator: register ``builder`` as the network ``name``, taking ``options``."""
 
     def register(builder: Builder) -> Builder:
-        NETWORKS.register(name, Network(name, description, builder))
+        NETWORKS.register(name, Network(name, description, builder, tuple(options)))
         return builder
 
     return register
@@ -99,8 +146,10 @@ def get_network(name: str) -> Network:
     return NETWORKS.lookup(name)
 
 
-def build_network(name: str, shape: NetworkShape) -> "nn.Module":
-    return get_network(name).build(shape)
+def build_network(
+    name: str, shape: NetworkShape, options: dict[str, object] | None = None
+) -> "nn.Module":
+    return get_network(name).build(shape, options)
 
 
 _BUILTIN = "swarmcomm.learn.models.builtin"

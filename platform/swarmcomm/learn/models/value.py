@@ -63,11 +63,12 @@ class ValueNet(StandardizedValue):
         pair_embedding: int = 16,
         head_hidden: int = 64,
         network: str = DEFAULT_NETWORK,
+        network_options: dict | None = None,
     ) -> None:
         super().__init__()
         shape = NetworkShape(history, pair_dim, 1, pair_hidden, pair_embedding, head_hidden)
         self.history = history
-        self.net = build_network(network, shape)
+        self.net = build_network(network, shape, network_options)
 
     def normalized(self, histories: torch.Tensor) -> torch.Tensor:
         return self.net(histories).squeeze(-1)

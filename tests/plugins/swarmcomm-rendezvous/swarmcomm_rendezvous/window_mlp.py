@@ -2,13 +2,15 @@
 
 Unlike the paper's network it shares no weights between the window's pairs. It is any
 `nn.Module` mapping windows ``[..., H, D]`` to ``[..., out_dim]``: nothing else is asked of it.
+Its one option, ``hidden``, is declared with it: ``network_options = { hidden = 128 }`` in an
+experiment file, ``--network-options hidden=128`` on ``platform train``.
 The update's accelerators do not know it (`swarmcomm.learn.supports` says why), so
 ``update_backend = "auto"`` trains it by autograd.
 """
 
 from torch import nn
 
-from swarmcomm.learn.models import NetworkShape, register_network
+from swarmcomm.learn.models import NetworkOption, NetworkShape, register_network
 
 
 class WindowMLP(nn.Module):
@@ -29,6 +31,10 @@ class WindowMLP(nn.Module):
         return self.layers(windows)
 
 
-@register_network("window-mlp", "the whole window through an MLP (SiLU), no weight sharing")
-def window_mlp(shape: NetworkShape) -> nn.Module:
-    return WindowMLP(shape, hidden=shape.head_hidden)
+@register_network(
+    "window-mlp",
+    "the whole window through an MLP (SiLU), no weight sharing",
+    options=(NetworkOption("hidden", 64, "units of each of the two hidden layers"),),
+)
+def window_mlp(shape: NetworkShape, hidden: int) -> nn.Module:
+    return WindowMLP(shape, hidden)
