@@ -6,9 +6,9 @@ import torch
 
 from helpers import windows_from_pairs
 from swarmcomm.learn import HistoryPolicy, ValueNet
-from swarmcomm.learn.accelerate import forward
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.accelerate.jacobian import _LinearizedStages
+from swarmcomm.learn.accelerate.stages import history_stages
 from swarmcomm.learn.models.policy import log_prob
 from swarmcomm.learn.models.value import StandardizedValue
 from swarmcomm.learn.update.trpo import fisher_vector_product, gaussian_kl
@@ -120,7 +120,7 @@ def test_a_linearized_pass_leaves_its_inputs_as_they_were():
     torch.manual_seed(0)
     net = HistoryPolicy(history=2, pair_dim=43).net
     with torch.no_grad():
-        _, encoder = _LinearizedStages.of(forward.encoder_stages(net), torch.randn(300, 43))
+        _, encoder = _LinearizedStages.of(history_stages(net)[0], torch.randn(300, 43))
     cotangent, tangent = torch.randn(300, 16), torch.randn(300, 43)
     given = cotangent.clone(), tangent.clone()
     encoder.pull(cotangent)

@@ -14,15 +14,16 @@ from torch import nn
 
 from swarmcomm.learn.accelerate import forward
 from swarmcomm.learn.accelerate.jacobian import TrajectoryJacobian
-from swarmcomm.learn.accelerate.stages import Unsupported, supports
+from swarmcomm.learn.accelerate.stages import Unsupported, model_problems
 from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.learn.models.value import StandardizedValue, ValueNet
 from swarmcomm.learn.update.backend import Actor, AutogradBackend, FisherProduct, Normal
 
 
-def require_supported(module: nn.Module) -> None:
-    """Raise `Unsupported` naming what the accelerators do not implement in ``module``."""
-    problems = supports(module)
+def require_model(module: nn.Module) -> None:
+    """`Unsupported` unless ``module`` is a `HistoryPolicy` or a `ValueNet` itself; its network
+    is checked wherever its layers are read (`history_stages`), once per pass."""
+    problems = model_problems(module)
     if problems:
         raise Unsupported("; ".join(problems))
 
@@ -33,33 +34,35 @@ class FastBackend(AutogradBackend):
     name = "fast"
 
     def actor(self, policy: HistoryPolicy) -> Actor:
-        require_supported(policy)
+        require_model(policy)
         return forward.episode_actor(policy.net)
 
     def mean_action(self, policy: HistoryPolicy, windows: torch.Tensor) -> torch.Tensor:
-        require_supported(policy)
+        require_model(policy)
         return forward.forward(policy.net, windows)
 
     def distribution(self, policy: HistoryPolicy, pairs: torch.Tensor) -> Normal:
-        require_supported(policy)
+        require_model(policy)
         with torch.no_grad():
             return policy.distribution_of(forward.forward_trajectories(policy.net, pairs))
 
     def linearize(self, policy: HistoryPolicy, pairs: torch.Tensor) -> "JacobianLinearization":
-        require_supported(policy)
+        require_model(policy)
+        if not all(p.requires_grad for p in policy.parameters()):
+            raise Unsupported("a frozen parameter: the written-out update trains them all")
         return JacobianLinearization(policy, pairs)
 
     def values(self, value: StandardizedValue, inputs: torch.Tensor) -> torch.Tensor:
         if not isinstance(value, ValueNet):
             return super().values(value, inputs)
-        require_supported(value)
+        require_model(value)
         outputs = forward.forward_trajectories(value.net, inputs).squeeze(-1)
         return value.denormalize(outputs)
 
     def value_of(self, value: StandardizedValue, inputs: torch.Tensor) -> torch.Tensor:
         if not isinstance(value, ValueNet):
             return super().value_of(value, inputs)
-        require_supported(value)
+        require_model(value)
         with torch.no_grad():
             return value.denormalize(forward.forward(value.net, inputs).squeeze(-1))
 
@@ -69,7 +72,7 @@ class FastBackend(AutogradBackend):
         """The squared error's gradient as ``J^T`` of its gradient in the outputs."""
         if not isinstance(value, ValueNet):
             return super().value_gradients(value, inputs, targets)
-        require_supported(value)
+        require_model(value)
         jacobian = TrajectoryJacobian(value.net, inputs)
         residual = jacobian.outputs.squeeze(-1) - targets  # [T, B]
         grads = jacobian.vjp(residual.mul(2 / residual.numel()).unsqueeze(-1))

@@ -1,7 +1,7 @@
 """The accelerated forward passes of a supported history network, without autograd.
 
 The same layers as the network's own forward, read from its modules at each call
-(`stages_of`), evaluated with the compiled tanh (`swarmcomm.learn.accelerate.tanh`: each
+(`history_stages`), evaluated with the compiled tanh (`swarmcomm.learn.accelerate.tanh`: each
 layer's bias added in the tanh's pass) and, for whole trajectories, the first layer's
 products on mostly-zero inputs by `SplitRows`. The outputs equal the network's own to float
 rounding (the tanh's, about 0.1 % of elements one ulp apart).
@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 
 from swarmcomm.learn.accelerate.sparse_inputs import SplitRows, split_rows
-from swarmcomm.learn.accelerate.stages import Stage, stages_of
+from swarmcomm.learn.accelerate.stages import Stage, history_stages
 from swarmcomm.learn.accelerate.tanh import linear_tanh
 from swarmcomm.learn.models.history import (
     HistoryNet,
@@ -20,14 +20,6 @@ from swarmcomm.learn.models.history import (
     trajectory_pieces,
     window_pieces,
 )
-
-
-def encoder_stages(net: HistoryNet) -> list[Stage]:
-    return stages_of(net.pair_encoder, "pair_encoder")
-
-
-def head_stages(net: HistoryNet) -> list[Stage]:
-    return stages_of(net.head, "head")
 
 
 def run_stages(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
@@ -56,19 +48,19 @@ def run_split_stage(stage: Stage, x: SplitRows, out: torch.Tensor) -> torch.Tens
 @torch.no_grad()
 def forward(net: HistoryNet, histories: torch.Tensor) -> torch.Tensor:
     """``net(histories)`` ``[..., H, D] -> [..., out]``."""
-    embedded = run_stages(encoder_stages(net), net.standardize(histories))
-    return run_stages(head_stages(net), embedded.flatten(start_dim=-2))
+    encoder, head = history_stages(net)
+    embedded = run_stages(encoder, net.standardize(histories))
+    return run_stages(head, embedded.flatten(start_dim=-2))
 
 
 @torch.no_grad()
 def forward_trajectories(net: HistoryNet, pairs: torch.Tensor) -> torch.Tensor:
     """``net.forward_trajectories(pairs)`` ``[T, B, D] -> [T, B, out]``, in the same pieces."""
     starts, piece = trajectory_pieces(pairs)
-    encoder = encoder_stages(net)
+    encoder, head = history_stages(net)
     pieces = [_encode(encoder, net.standardize(pairs[t : t + piece])) for t in starts]
     embedded = join_pieces(pieces)  # [T, B, E]
     padding = run_stages(encoder, net.standardize(pairs.new_zeros(net.pair_dim)))
-    head = head_stages(net)
     windows = window_pieces(embedded, padding, net.history, starts, piece)
     return join_pieces([run_stages(head, w) for w in windows])
 
@@ -87,7 +79,7 @@ def _encode(stages: list[Stage], x: torch.Tensor) -> torch.Tensor:
 
 def episode_actor(net: HistoryNet) -> IncrementalActor:
     """`IncrementalActor` on the accelerated layers: the means of `forward`, step by step."""
-    encoder, head = encoder_stages(net), head_stages(net)
+    encoder, head = history_stages(net)
     return IncrementalActor(
         net,
         encode=lambda pairs: run_stages(encoder, net.standardize(pairs)),

@@ -4,7 +4,7 @@
 and then gives ``J v`` and ``J^T u`` by matrix products layer by layer, without autograd's
 graph: TRPO's surrogate gradient and Fisher-vector products, and the value fit's gradients, are
 made of them (`swarmcomm.learn.accelerate.backend`). It reads the layers from the network's
-modules (`stages_of`), so it exists only for networks `supports` accepts.
+modules (`history_stages`), so it exists only for networks `supports` accepts.
 """
 
 from typing import NamedTuple
@@ -12,15 +12,10 @@ from typing import NamedTuple
 import torch
 import torch.nn.functional as F
 
-from swarmcomm.learn.accelerate.forward import (
-    encoder_stages,
-    head_stages,
-    run_split_stage,
-    run_stage,
-)
+from swarmcomm.learn.accelerate.forward import run_split_stage, run_stage
 from swarmcomm.learn.accelerate.products import product
 from swarmcomm.learn.accelerate.sparse_inputs import SplitRows, split_rows
-from swarmcomm.learn.accelerate.stages import Stage
+from swarmcomm.learn.accelerate.stages import Stage, history_stages
 from swarmcomm.learn.models.history import HistoryNet
 
 
@@ -48,12 +43,13 @@ class TrajectoryJacobian:
     def __init__(self, net: HistoryNet, pairs: torch.Tensor) -> None:
         self.history = net.history
         self.steps, self.trajectories, pair_dim = pairs.shape
+        encoder, head = history_stages(net)
         with torch.no_grad():
             rows = torch.cat([pairs.reshape(-1, pair_dim), pairs.new_zeros(1, pair_dim)])
             embedded, self.encoder = _LinearizedStages.of(
-                encoder_stages(net), net.standardize(rows), sparse_input=True
+                encoder, net.standardize(rows), sparse_input=True
             )
-            outputs, self.head = _LinearizedStages.of(head_stages(net), self._windows(embedded))
+            outputs, self.head = _LinearizedStages.of(head, self._windows(embedded))
         self.outputs = outputs.view(self.steps, self.trajectories, -1)
 
     def _windows(self, rows: torch.Tensor) -> torch.Tensor:

@@ -71,6 +71,20 @@ def stages_of(stack: nn.Sequential, where: str = "stack") -> list[Stage]:
     problems = stack_problems(stack, where)
     if problems:
         raise Unsupported("; ".join(problems))
+    return _read_stages(stack)
+
+
+def history_stages(net: nn.Module) -> tuple[list[Stage], list[Stage]]:
+    """A history network's encoder and head `Stage`s, read from its modules now
+    (`Unsupported` if it is not the network the accelerators implement: `network_problems`)."""
+    problems = network_problems(net)
+    if problems:
+        raise Unsupported("; ".join(problems))
+    return _read_stages(net.pair_encoder), _read_stages(net.head)
+
+
+def _read_stages(stack: nn.Sequential) -> list[Stage]:
+    """The `Stage`s of a stack that `stack_problems` accepts."""
     stages: list[Stage] = []
     for layer in stack:
         if type(layer) is nn.Linear:
@@ -95,18 +109,26 @@ def network_problems(net: nn.Module) -> list[str]:
     ]
 
 
+def model_problems(module: nn.Module) -> list[str]:
+    """What keeps a policy or a value from being a `HistoryPolicy` or a `ValueNet` itself
+    (their networks aside: `network_problems`)."""
+    if type(module) is HistoryPolicy or type(module) is ValueNet:
+        return []
+    if isinstance(module, HistoryPolicy | ValueNet):
+        return [f"the model is a {type(module).__name__}, a subclass the accelerators do not know"]
+    return [f"the model is a {type(module).__name__}, not a HistoryPolicy or a ValueNet"]
+
+
 def supports(module: nn.Module) -> list[str]:
     """What the accelerators do not support in a policy, a value or a network: empty when
     they compute its update exactly (the same quantities as autograd, to float rounding).
 
     A policy must be a `HistoryPolicy` (the Gaussian with a state-independent log-std, whose
-    update they write out in closed form), a value a `ValueNet`; either's network is checked
-    by `network_problems`.
+    update they write out in closed form), a value a `ValueNet` (`model_problems`); either's
+    network is checked by `network_problems`.
     """
-    if type(module) is HistoryPolicy or type(module) is ValueNet:
-        return network_problems(module.net)
     if isinstance(module, HistoryPolicy | ValueNet):
-        return [f"the model is a {type(module).__name__}, a subclass the accelerators do not know"]
-    if isinstance(module, nn.Module) and hasattr(module, "log_std"):
+        return model_problems(module) or network_problems(module.net)
+    if hasattr(module, "log_std"):
         return [f"the policy is a {type(module).__name__}, not a HistoryPolicy"]
     return network_problems(module)
