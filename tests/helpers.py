@@ -154,3 +154,16 @@ def tracking_server(root: Path) -> Iterator[str]:
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=SHUTDOWN_S)
+
+
+def small_policy(history: int = 2, pair_dim: int = 3):
+    """A float64 `HistoryPolicy` of a few units, its parameters far from the near-zero start
+    (a mean function with some curvature), seeded."""
+    from swarmcomm.learn import HistoryPolicy
+
+    torch.manual_seed(0)
+    policy = HistoryPolicy(history, pair_dim, pair_hidden=4, pair_embedding=3, head_hidden=4)
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    return policy.double()

@@ -88,13 +88,7 @@ def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
     """
     env = SwarmEnv(config.env_config(n_envs=1))
     history, pair_dim = env.observation_shape
-    sizes = {
-        "pair_hidden": config.pair_hidden,
-        "pair_embedding": config.pair_embedding,
-        "head_hidden": config.head_hidden,
-        "network": config.network,
-        "network_options": config.network_options,
-    }
+    sizes = config.network_args()
     policy = HistoryPolicy(history, pair_dim, env.act_dim, **sizes)
     value = ValueNet(history, pair_dim, **sizes) if config.critic == "local" else None
     return choose_backend(config.update_backend, policy, value, config.network)

@@ -196,6 +196,17 @@ class TrainConfig:
             substeps=self.substeps,
         )
 
+    def network_args(self) -> dict:
+        """The keyword arguments that make a `HistoryPolicy` or a `ValueNet` of this run's
+        network: its name, options and the layer sizes."""
+        return {
+            "pair_hidden": self.pair_hidden,
+            "pair_embedding": self.pair_embedding,
+            "head_hidden": self.head_hidden,
+            "network": self.network,
+            "network_options": self.network_options,
+        }
+
     def to_dict(self) -> dict:
         return asdict(self)
 

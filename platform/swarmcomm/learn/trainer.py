@@ -105,13 +105,7 @@ class Trainer:
         self.env = SwarmEnv(config.env_config())
         torch.manual_seed(config.seed)  # network initialization
         history, pair_dim = self.env.observation_shape
-        sizes = {
-            "pair_hidden": config.pair_hidden,
-            "pair_embedding": config.pair_embedding,
-            "head_hidden": config.head_hidden,
-            "network": config.network,
-            "network_options": config.network_options,
-        }
+        sizes = config.network_args()
         self.policy = HistoryPolicy(
             history, pair_dim, self.env.act_dim, init_log_std=config.init_log_std, **sizes
         )
@@ -373,15 +367,7 @@ def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:
     env = SwarmEnv(config.env_config(n_envs=1))
     history, pair_dim = env.observation_shape
     policy = HistoryPolicy(
-        history,
-        pair_dim,
-        env.act_dim,
-        config.pair_hidden,
-        config.pair_embedding,
-        config.head_hidden,
-        config.init_log_std,
-        config.network,
-        config.network_options,
+        history, pair_dim, env.act_dim, init_log_std=config.init_log_std, **config.network_args()
     )
     policy.load_state_dict(state["policy"])
     return config, policy

@@ -4,7 +4,7 @@ in float64 on small networks, where the two must agree to float64's rounding."""
 import pytest
 import torch
 
-from helpers import windows_from_pairs
+from helpers import small_policy, windows_from_pairs
 from swarmcomm.learn import HistoryPolicy, ValueNet
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.accelerate.jacobian import _LinearizedStages
@@ -16,15 +16,6 @@ from swarmcomm.learn.update.trpo import fisher_vector_product, gaussian_kl
 IN_PIECES = pytest.mark.parametrize("rows", [4096, 7], ids=["one-piece", "pieces-of-7"])
 """The written-out Jacobian's passes in one piece of rows, or in many with an uneven last."""
 JACOBIAN_ROWS = "swarmcomm.learn.accelerate.jacobian.JACOBIAN_ROWS"
-
-
-def small_policy(history: int = 2, pair_dim: int = 3) -> HistoryPolicy:
-    torch.manual_seed(0)
-    policy = HistoryPolicy(history, pair_dim, pair_hidden=4, pair_embedding=3, head_hidden=4)
-    with torch.no_grad():  # a mean function far from the near-zero initialization
-        for p in policy.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    return policy.double()
 
 
 @IN_PIECES

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from helpers import windows_from_pairs
+from helpers import small_policy, windows_from_pairs
 from swarmcomm.learn import HistoryNet, HistoryPolicy, conjugate_gradient
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.update.backend import AUTOGRAD
@@ -17,15 +17,6 @@ def test_conjugate_gradient_solves_spd_system():
     b = torch.randn(12, generator=g, dtype=torch.float64)
     x = conjugate_gradient(lambda v: a @ v, b, iterations=50, residual_tol=1e-24)
     torch.testing.assert_close(a @ x, b)
-
-
-def small_policy(history: int = 2, pair_dim: int = 3) -> HistoryPolicy:
-    torch.manual_seed(0)
-    policy = HistoryPolicy(history, pair_dim, pair_hidden=4, pair_embedding=3, head_hidden=4)
-    with torch.no_grad():  # a mean function far from the near-zero initialization
-        for p in policy.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    return policy.double()
 
 
 def test_trajectory_forward_equals_window_forward():
