@@ -11,6 +11,7 @@ from swarmcomm.analysis import (
     final_values,
     iqm,
     learning_curves,
+    plateau_gains,
 )
 
 
@@ -141,3 +142,42 @@ def test_close_to_means_within_ten_percent():
     so widening the margin to 15 % or narrowing it to 5 % flips one of these verdicts."""
     assert close_to_2d(0.92) == "supported"
     assert close_to_2d(0.88) == "not supported"
+
+
+def curves_store(curves: dict[str, list[float]], variant: str = "v"):
+    """One variant whose seeds' return curves are ``curves`` (run id -> values)."""
+    runs = pd.DataFrame(
+        {"part": "p", "variant": variant, "seed": range(len(curves)), "run_id": list(curves)}
+    )
+    histories = pd.DataFrame(
+        [
+            {"run_id": r, "metric": "return_mean", "step": i + 1, "value": float(v)}
+            for r, vs in curves.items()
+            for i, v in enumerate(vs)
+        ]
+    )
+    return runs, histories
+
+
+def test_the_plateau_gain_is_the_last_quarters_fitted_rise_over_the_final_value():
+    # flat for 30 iterations, then +1 per iteration for the last 10 (the quarter of 40)
+    rising = [10.0] * 30 + [10.0 + k for k in range(1, 11)]
+    runs, histories = curves_store({"r0": rising, "r1": [v + 2 for v in rising]})
+    (row,) = plateau_gains(runs, histories, last=10).to_dict("records")
+    assert row["window"] == 10 and row["seeds"] == 2
+    assert row["slope"] == pytest.approx(1.0)
+    assert row["gain"] == pytest.approx(9.0)  # the line's rise over iterations 31..40
+    final = np.mean([v + 1 for v in rising[-10:]])  # the seed-mean of the last 10
+    assert row["final"] == pytest.approx(final)
+    assert row["share"] == pytest.approx(9.0 / final)
+    assert row["share_low"] == pytest.approx(9.0 / final)  # both seeds rise alike
+    assert row["share_high"] == pytest.approx(9.0 / final)
+
+
+def test_a_flat_curve_is_at_its_plateau_and_noise_widens_the_interval():
+    g = np.random.default_rng(0)
+    runs, histories = curves_store({f"r{i}": list(100 + g.normal(0, 5, 80)) for i in range(8)})
+    (row,) = plateau_gains(runs, histories).to_dict("records")
+    assert row["window"] == 20
+    assert row["share_low"] < 0 < row["share_high"] < 0.1
+    assert row["share_low"] <= row["share"] <= row["share_high"]

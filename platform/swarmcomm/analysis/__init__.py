@@ -24,6 +24,7 @@ from swarmcomm.analysis.stats import (
     final_values,
     iqm,
     learning_curves,
+    plateau_gains,
 )
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "compare",
     "final_performance",
     "final_trend",
+    "plateau_gains",
     "final_values",
     "has_runs",
     "iqm",

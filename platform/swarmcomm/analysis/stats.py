@@ -76,6 +76,62 @@ def final_trend(
     return trend.dropna(subset=["value"])
 
 
+def plateau_gains(
+    runs: pd.DataFrame,
+    histories: pd.DataFrame,
+    metric: str = "return_mean",
+    share: float = 0.25,
+    last: int = 10,
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Is each variant's curve at its plateau? The seed-mean curve's least-squares slope over
+    the last ``share`` of its iterations, as the gain it makes over that window, relative to
+    the variant's final value, with a bootstrap 95 % CI over seeds.
+
+    Per variant: the seeds' curves on the iterations they all have, their mean, the line
+    fitted to that mean over the window's ``k`` iterations (slope ``b`` per iteration); the
+    gain is ``b`` times the window's span of iterations (the line's rise across it) and its
+    share is the gain over ``|final|``, the seed-mean of the last ``last`` iterations. The CI
+    resamples the seeds and refits. A curve is at its plateau by this test when its share's
+    upper bound is below the threshold the report states (e.g. 3 %).
+
+    Returns:
+        columns part, variant, seeds, window (iterations fitted), slope (per iteration),
+        gain, final, share, share_low, share_high.
+    """
+    points = _per_run(runs, histories, metric)
+    rows = []
+    for (part, variant), group in points.groupby(GROUP, sort=False):
+        curves = group.pivot_table(index="step", columns="run_id", values="value").dropna()
+        steps = curves.index.to_numpy(dtype=float)
+        window = max(2, int(round(share * len(steps))))
+        x, values = steps[-window:], curves.to_numpy()[-window:]  # [k], [k, seeds]
+        final = float(values[-last:].mean())
+        rng = np.random.default_rng(seed)
+        picks = rng.integers(0, values.shape[1], size=(n_boot, values.shape[1]))
+        boot = np.stack([values[:, pick].mean(axis=1) for pick in picks], axis=1)  # [k, n_boot]
+        slopes = np.polyfit(x, boot, 1)[0]
+        slope = float(np.polyfit(x, values.mean(axis=1), 1)[0])
+        rise = x[-1] - x[0]
+        scale = abs(final) if final else float("nan")
+        rows.append(
+            {
+                "part": part,
+                "variant": variant,
+                "seeds": values.shape[1],
+                "window": window,
+                "slope": slope,
+                "gain": slope * rise,
+                "final": final,
+                "share": slope * rise / scale,
+                "share_low": float(np.quantile(slopes, 0.025)) * rise / scale,
+                "share_high": float(np.quantile(slopes, 0.975)) * rise / scale,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def iqm(values, axis: int | None = None):
     """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end).
 
