@@ -96,7 +96,7 @@ def refuse_unsupported_backends(cells) -> None:
     if not asking:
         return
     from swarmcomm.learn.accelerate.stages import Unsupported
-    from swarmcomm.learn.backends import planned_backend
+    from swarmcomm.learn.trainer import planned_backend
 
     for cell in asking.values():
         try:

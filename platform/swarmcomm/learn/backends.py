@@ -9,11 +9,9 @@ computes the same quantities for the networks the accelerators support, and refu
 
 from torch import nn
 
-from swarmcomm.env import SwarmEnv
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.accelerate.stages import Unsupported, supports
-from swarmcomm.learn.config import UPDATE_BACKENDS, TrainConfig
-from swarmcomm.learn.models.policy import HistoryPolicy
+from swarmcomm.learn.config import UPDATE_BACKENDS
 from swarmcomm.learn.models.value import ValueNet
 from swarmcomm.learn.update.backend import AUTOGRAD, UpdateBackend
 
@@ -77,18 +75,3 @@ def summarize(problems: list[str]) -> str:
     if by_kind:
         parts[-1] += "; the fast path implements Linear and Tanh layers only"
     return "; ".join(parts + others)
-
-
-def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
-    """The backend `Trainer` chooses for ``config``, and why, found before training: the
-    networks are built for the configuration's observation shape (no episode is run).
-
-    Raises:
-        Unsupported: ``update_backend`` is ``fast`` and the network is not supported.
-    """
-    env = SwarmEnv(config.env_config(n_envs=1))
-    history, pair_dim = env.observation_shape
-    sizes = config.network_args()
-    policy = HistoryPolicy(history, pair_dim, env.act_dim, **sizes)
-    value = ValueNet(history, pair_dim, **sizes) if config.critic == "local" else None
-    return choose_backend(config.update_backend, policy, value, config.network)

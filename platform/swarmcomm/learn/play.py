@@ -52,15 +52,16 @@ def play(
 
 def mean_actions(policy, backend=None) -> Controller:
     """A `swarmcomm.learn.HistoryPolicy`'s deterministic actions (its Gaussian's means), by
-    ``backend`` (an `UpdateBackend`: the one a run trained with; None: the policy's own)."""
+    ``backend`` (an `UpdateBackend`: the one a run trained with; None: autograd's, the
+    policy's own forward)."""
     import torch
 
+    from swarmcomm.learn.update.backend import AUTOGRAD
+
+    mean_action = (backend or AUTOGRAD).mean_action
+
     def act(obs: np.ndarray) -> np.ndarray:
-        windows = torch.from_numpy(obs)
-        with torch.no_grad():
-            if backend is None:
-                return policy.mean_action(windows).numpy()
-            return backend.mean_action(policy, windows).numpy()
+        return mean_action(policy, torch.from_numpy(obs)).numpy()
 
     return act
 

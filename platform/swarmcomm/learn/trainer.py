@@ -27,6 +27,7 @@ from swarmcomm.learn.devices import resolve_device, to_cpu
 from swarmcomm.learn.models.policy import HistoryPolicy
 from swarmcomm.learn.models.value import CentralValueNet, StandardizedValue, ValueNet
 from swarmcomm.learn.update.advantages import gae
+from swarmcomm.learn.update.backend import UpdateBackend
 from swarmcomm.learn.update.trpo import Batch, TRPOStats, trpo_step
 from swarmcomm.learn.update.value_fit import explained_variance, fit_value
 from swarmcomm.tasks import metric_names
@@ -104,16 +105,7 @@ class Trainer:
         torch.set_num_threads(config.torch_threads)
         self.env = SwarmEnv(config.env_config())
         torch.manual_seed(config.seed)  # network initialization
-        history, pair_dim = self.env.observation_shape
-        sizes = config.network_args()
-        self.policy = HistoryPolicy(
-            history, pair_dim, self.env.act_dim, init_log_std=config.init_log_std, **sizes
-        )
-        self.value: StandardizedValue = (
-            CentralValueNet(self.env.state_dim, config.pair_hidden, config.head_hidden)
-            if config.critic == "central"
-            else ValueNet(history, pair_dim, **sizes)
-        )
+        self.policy, self.value = build_networks(config, self.env)
         self.backend, self.backend_reason = choose_backend(
             config.update_backend, self.policy, self.value, config.network
         )
@@ -125,7 +117,8 @@ class Trainer:
         self.actor = self.policy
         if self.rollout_device != self.device:
             self.actor = copy.deepcopy(self.policy).to(self.rollout_device).requires_grad_(False)
-        self.input_moments = RunningMoments(pair_dim, self.device) if config.obs_norm else None
+        moments = RunningMoments(self.env.pair_dim, self.device) if config.obs_norm else None
+        self.input_moments = moments
         # Adam's step as one fused kernel where torch has one (CPU, CUDA), else multi-tensor ops
         kernel = {"fused": True} if self.device.type in ("cpu", "cuda") else {"foreach": True}
         self.optimizer = torch.optim.Adam(self.value.parameters(), lr=config.value_lr, **kernel)
@@ -359,6 +352,30 @@ class Trainer:
 
 def _concat_or_none(arrays: list[np.ndarray | None], axis: int) -> np.ndarray | None:
     return None if arrays[0] is None else np.concatenate(arrays, axis=axis)
+
+
+def build_networks(config: TrainConfig, env: SwarmEnv) -> tuple[HistoryPolicy, StandardizedValue]:
+    """The run's policy and value networks for ``env``'s shapes, initialized from torch's
+    global generator (the trainer seeds it first)."""
+    history, pair_dim = env.observation_shape
+    sizes = config.network_args()
+    policy = HistoryPolicy(
+        history, pair_dim, env.act_dim, init_log_std=config.init_log_std, **sizes
+    )
+    if config.critic == "central":
+        return policy, CentralValueNet(env.state_dim, config.pair_hidden, config.head_hidden)
+    return policy, ValueNet(history, pair_dim, **sizes)
+
+
+def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
+    """The update backend `Trainer` chooses for ``config``, and why, found before training:
+    the networks are built for one arena's observation shape (no episode is run).
+
+    Raises:
+        Unsupported: ``update_backend`` is ``fast`` and the network is not supported.
+    """
+    policy, value = build_networks(config, SwarmEnv(config.env_config(n_envs=1)))
+    return choose_backend(config.update_backend, policy, value, config.network)
 
 
 def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:

@@ -6,8 +6,8 @@ from collections.abc import Callable
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
-from swarmcomm.learn.backends import planned_backend
 from swarmcomm.learn.devices import describe_device
+from swarmcomm.learn.trainer import planned_backend
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
 from swarmcomm.runs.registry import run_key

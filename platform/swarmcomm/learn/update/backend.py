@@ -116,7 +116,7 @@ class AutogradBackend:
     def value_gradients(
         self, value: StandardizedValue, inputs: torch.Tensor, targets: torch.Tensor
     ) -> torch.Tensor:
-        return StandardizedValue.regression_gradients(value, inputs, targets)
+        return value.regression_gradients(inputs, targets)
 
 
 AUTOGRAD = AutogradBackend()
