@@ -169,7 +169,7 @@ def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monk
     row = table[table.sweep == "smoke · smoke · 3 seeds"].iloc[0]
     assert (row["cells"], row["finished"]) == (6, 6)
     assert not table.sweep.str.startswith("smoke · smoke · 2 seeds").any()
-    assert "edge-history · paper · 8 seeds (not launched by name)" in set(table.sweep)
+    assert "edge-history · 5M · 8 seeds (not launched by name)" in set(table.sweep)
     for page in ("Learning curves", "Comparison", "Export", "Run", "Replay"):
         at = AppTest.from_file(APP, default_timeout=180)
         at.query_params["page"] = page

@@ -28,7 +28,7 @@ def test_placement_is_not_part_of_the_run_key():
     """The same cell trained on another device is the same cell, and stores written before
     placement existed still match their cells (these keys are from then)."""
     assert load_sweep("smoke").cells[0].key == "62cad3ef9b6f175d"
-    assert load_sweep("link-obs").cells[0].key == "fb0ca337e7b809c0"
+    assert load_sweep("link-obs", budget_name="paper").cells[0].key == "fb0ca337e7b809c0"
     base = TrainConfig(task="link", protocol="2dsp")
     keys = {
         run_key(base.with_overrides(device=device, rollout_device=rollout))

@@ -241,9 +241,12 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-# Budget profiles: how much experience a run gets, chosen from edge/2d/history 2 learning curves
-# (three seeds): the return plateaus around 5,000 after 40-50 iterations of 16 episodes. smoke
-# runs in seconds (CI), quick gets close to the plateau in a few minutes, paper runs well into it.
+# Budget profiles: how much experience a run gets. An iteration of the last four is 16 episodes
+# of 500 steps, 8,000 environment steps (80,000 robot-steps with 10 robots). smoke runs in
+# seconds (CI); quick (0.48 M steps) shows the shape of a curve in minutes; paper (1.6 M) is the
+# budget the first reproduction chose, where the edge curves are still rising; 5M and 10M are
+# named by their environment steps: 10M is the budget of the authors' later public code
+# (10 M steps per run), 5M half of it, where the edge task's curves level off.
 BUDGETS: dict[str, dict] = {
     "smoke": {
         "iterations": 2,
@@ -254,6 +257,8 @@ BUDGETS: dict[str, dict] = {
     },
     "quick": {"iterations": 60, "n_envs": 16, "episodes_per_iter": 16},
     "paper": {"iterations": 200, "n_envs": 16, "episodes_per_iter": 16},
+    "5M": {"iterations": 625, "n_envs": 16, "episodes_per_iter": 16},
+    "10M": {"iterations": 1250, "n_envs": 16, "episodes_per_iter": 16},
 }
 
 
