@@ -132,7 +132,8 @@ def test_reproduce_runs_the_grid_and_writes_the_report(reproduced, monkeypatch):
         assert all(row[1] == "2" for row in rows)  # two seeds each
     claims = table_rows(text, "claims")
     assert len(claims) == 7
-    assert all(c[2].strip("*") in ("supported", "not supported", "inconclusive") for c in claims)
+    verdicts = [c[3].split("**")[1] for c in claims]
+    assert all(v in ("supported", "not supported", "inconclusive") for v in verdicts)
     edge_sizes = table_rows(text, "sizes-edge")
     assert [(r[0], r[1]) for r in edge_sizes] == [
         ("2d (trained on 10)", "3"),
@@ -284,22 +285,36 @@ def final_returns(client: MlflowClient, variant: str) -> np.ndarray:
 
 def check_against_the_store(client: MlflowClient, text: str) -> None:
     """The report's link-obs numbers against an independent computation on the same runs."""
-    from scipy.stats import trim_mean
+    from scipy.stats import trim_mean, ttest_ind
 
     finals = {v: final_returns(client, v) for v in ("sensor", "1d", "2d", "2dsp")}
     for row in table_rows(text, "final-link-obs"):
         values = finals[row[0]]
-        assert row[2] == f"{values.mean():.1f} ± {values.std():.1f}", row
+        assert row[2] == f"{values.mean():.1f} ± {values.std(ddof=1):.1f}", row
         assert row[3].split(" [")[0] == f"{trim_mean(values, 0.25):.1f}", row
     claims = {c[1]: c for c in table_rows(text, "claims")}
-    verdict, statistic = claims["1d beats 2d"][2].strip("*"), claims["1d beats 2d"][3]
+    _, _, test, verdict, p_holm, statistic = claims["1d beats 2d"]
     one, two = finals["1d"], finals["2d"]
-    wins = (one[:, None] > two[None]).mean() + 0.5 * (one[:, None] == two[None]).mean()
-    assert statistic.startswith(f"diff {one.mean() - two.mean():.1f} [")
-    assert statistic.endswith(f"P(better) {wins:.2f}")
-    low, high = (float(x) for x in statistic.split("[")[1].split("]")[0].split(", "))
-    expected = "supported" if low > 0 else "not supported" if high < 0 else "inconclusive"
-    assert verdict == expected
+    welch = ttest_ind(one, two, equal_var=False, alternative="greater")
+    low, high = ttest_ind(one, two, equal_var=False).confidence_interval(0.95)
+    assert test == "1d - 2d > 0"
+    p = welch.pvalue
+    if np.isnan(p):  # no spread at all (a smoke run's zeros): the difference alone decides
+        p, low = float(one.mean() <= two.mean()), one.mean() - two.mean()
+        high = low
+    assert statistic == (
+        f"1d vs 2d: diff {one.mean() - two.mean():.1f} [{low:.1f}, {high:.1f}], "
+        + (f"p {p:.3f}" if p >= 0.001 else "p < 0.001")
+    )
+    adjusted = 0.0 if p_holm == "< 0.001" else float(p_holm)
+    assert adjusted >= round(p, 3) - 1e-3  # Holm only raises a p-value
+    opposite = ttest_ind(one, two, equal_var=False, alternative="less").pvalue
+    if np.isnan(opposite):
+        opposite = float(one.mean() >= two.mean())
+    expected = (
+        "supported" if adjusted < 0.05 else "not supported" if opposite < 0.05 else "inconclusive"
+    )
+    assert verdict.split("**")[1] == expected
 
 
 def finals_of(values: dict[tuple[str, str], list[float]], linked: float) -> dict:
@@ -326,7 +341,7 @@ def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
     }
     assert claims["2dsp beats 1d and 2d"] == "supported"
     assert claims["1d beats 2d"] == "inconclusive"
-    assert "without shortest paths the swarm struggles to link (linked < 50 % of steps)" in claims
+    assert "without shortest paths the swarm struggles to link" in claims
 
     other = {("link-2d-2dsp", "2d"): low, ("link-2d-2dsp", "2dsp"): high}
     claims = supplement_claims(finals_of(other, 0.3), ("link-2d-2dsp",))
@@ -338,6 +353,7 @@ def test_a_supplement_that_includes_a_paper_panel_gets_that_panels_claims():
 def test_a_supplement_that_trains_a_panel_longer_gets_that_panels_claims_under_its_name():
     """``edge-obs-long`` is the edge-obs panel at 400 iterations: the paper's edge-obs claims are
     checked on its runs alone (not on the grid's edge-obs runs beside them)."""
+    from swarmcomm.analysis.claims import RANDOM_EDGES
     from swarmcomm.reproduce import supplement_claims
 
     best, close, far = (
@@ -355,6 +371,7 @@ def test_a_supplement_that_trains_a_panel_longer_gets_that_panels_claims_under_i
     grid = {("edge-obs", v): far for v in ("2d", "1d", "d", "b", "sensor")}  # 1d is 2d there
     finals = finals_of({**long, **grid}, 0.3)
     finals["edges"] = finals["return_mean"].assign(value=5.0)
+    finals[RANDOM_EDGES] = pd.DataFrame({"value": [1.0, 2.0, 1.5, 2.5]})  # random commands'
     claims = {
         (c.panel, c.statement): c.verdict for c in supplement_claims(finals, ("edge-obs-long",))
     }

@@ -46,7 +46,8 @@ def test_curves_are_mean_and_std_over_seeds():
     curves = learning_curves(runs, histories)
     a = curves[curves.variant == "a"].set_index("iteration")
     assert list(a["mean"]) == [2.0, 3.0, 4.0]
-    assert list(a["std"]) == [1.0, 1.0, 1.0]  # population std of (1, 3), (2, 4), (3, 5)
+    # the sample std (ddof 1, the report's one convention) of (1, 3), (2, 4), (3, 5)
+    assert list(a["std"]) == pytest.approx([2**0.5] * 3)
     assert list(a["seeds"]) == [2, 2, 2]
     by_steps = learning_curves(runs, histories, x="env_steps")
     assert list(by_steps[by_steps.variant == "b"]["env_steps"]) == [100.0, 200.0, 300.0]
@@ -82,7 +83,7 @@ def test_final_values_and_performance():
         "r3": 3.0,
     }
     table = final_performance(finals).set_index("variant")
-    assert table.loc["a", "mean"] == 3.5 and table.loc["a", "std"] == 1.0
+    assert table.loc["a", "mean"] == 3.5 and table.loc["a", "std"] == pytest.approx(2**0.5)
     assert table.loc["a", "seeds"] == 2
 
 
@@ -115,10 +116,7 @@ def test_compare_and_claims():
     verdicts = {c.statement: c.verdict for c in check_claims(finals, linked=linked)}
     assert verdicts["1d beats 2d"] == "supported"
     assert verdicts["2dsp beats 1d and 2d"] == "supported"
-    assert (
-        verdicts["without shortest paths the swarm struggles to link (linked < 50 % of steps)"]
-        == "supported"
-    )
+    assert verdicts["without shortest paths the swarm struggles to link"] == "supported"
     missing = check_claims(finals[finals.variant != "2d"])
     assert {c.verdict for c in missing if "2d" in c.statement} == {"inconclusive"}
 

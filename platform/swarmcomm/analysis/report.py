@@ -14,11 +14,11 @@ import re
 import numpy as np
 import pandas as pd
 
-from swarmcomm.analysis.claims import Claim
-from swarmcomm.analysis.stats import bootstrap_ci, compare, final_performance
+from swarmcomm.analysis.claims import Claim, welch
+from swarmcomm.analysis.stats import bootstrap_ci, final_performance
 from swarmcomm.tasks import get_task
 
-TREND = "still rising? (last 10 − previous 10 its)"
+PLATEAU = "last-quarter gain [95 % CI]"
 
 
 def task_metrics(task: str) -> list[tuple[str, str, str]]:
@@ -67,7 +67,7 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str],
 
     Args:
         finals: `final_values` frames by metric name (``return_mean`` and the task's metrics),
-            and optionally ``trend``: `final_trend` of the return.
+            and optionally ``plateau``: `plateau_gains` of the return.
         part: the panel (sweep part), e.g. ``"edge-obs"``; variants: its rows, in this order;
         task: the panel's task (which metrics to show).
     """
@@ -89,29 +89,49 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str],
                 continue
             values = frame[(frame.part == part) & (frame.variant == perf.variant)]["value"]
             row[title] = fmt.format(values.mean()) if len(values) else "n/a"
-        if "trend" in finals:
-            trend = finals["trend"]
-            values = trend[(trend.part == part) & (trend.variant == perf.variant)]["value"]
-            low, high = bootstrap_ci(values)
-            row[TREND] = f"{values.mean():+.1f} [{low:+.1f}, {high:+.1f}]" if len(values) else ""
+        if "plateau" in finals:
+            row[PLATEAU] = plateau_text(finals["plateau"], part, perf.variant)
         rows.append(row)
     columns = ["variant", "seeds", "return (mean ± std)", "IQM [95 % CI]"]
     columns += [title for metric, title, _ in metrics if metric in finals]
-    columns += [TREND] if "trend" in finals else []
+    columns += [PLATEAU] if "plateau" in finals else []
     return markdown_table(rows, columns)
 
 
+def plateau_text(plateau: pd.DataFrame, part: str, variant: str) -> str:
+    """ "+1.2 % [-0.8, +3.1]": the seed-mean's fitted rise over the last quarter of training as
+    a share of the final value (`plateau_gains`), with its bootstrap CI over seeds."""
+    rows = plateau[(plateau.part == part) & (plateau.variant == variant)]
+    if rows.empty:
+        return ""
+    row = rows.iloc[0]
+    return f"{row.share:+.1%} [{100 * row.share_low:+.1f}, {100 * row.share_high:+.1f}]"
+
+
 def claims_table(claims: list[Claim]) -> str:
+    """One row per claim: its test, verdict (with what else the numbers say), Holm-adjusted p
+    and the statistics of its comparisons."""
     rows = [
         {
             "panel": c.panel,
             "claim": c.statement,
-            "verdict": f"**{c.verdict}**",
+            "test": c.test,
+            "verdict": f"**{c.verdict}**" + (f" ({c.note})" if c.note else ""),
+            "p (Holm)": "" if np.isnan(c.p_holm) else p_text(c.p_holm),
             "statistic": c.evidence,
         }
         for c in claims
     ]
-    return markdown_table(rows, ["panel", "claim", "verdict", "statistic"])
+    return markdown_table(rows, ["panel", "claim", "test", "verdict", "p (Holm)", "statistic"])
+
+
+def std_text(values: np.ndarray) -> str:
+    """The sample standard deviation over seeds (``ddof=1``), "n/a" for a single seed."""
+    return f"{values.std(ddof=1):.1f}" if len(values) > 1 else "n/a"
+
+
+def p_text(p: float) -> str:
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
 def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> str:
@@ -194,7 +214,7 @@ def ablation_table(
 
     Args:
         finals: `final_values` frames by metric (``return_mean``, the task's metrics,
-            ``explained_variance``, ``policy_std``) and ``trend``.
+            ``explained_variance``, ``policy_std``) and ``plateau`` (`plateau_gains`).
         changes: per variant, what it changes (see `config_changes`).
         evaluation: rows variant, seed, return_mean and the task's metrics of each run's mean
             actions on fresh placements (the training swarm size).
@@ -214,12 +234,12 @@ def ablation_table(
             "arm": variant,
             "changes": changes.get(variant, ""),
             "seeds": len(values),
-            "return (mean ± std)": f"{values.mean():.1f} ± {values.std(ddof=0):.1f}",
+            "return (mean ± std)": f"{values.mean():.1f} ± {std_text(values)}",
         }
-        if variant != baseline and len(base):
-            diff = compare(values, base)
+        if variant != baseline and len(base) > 1 and len(values) > 1:
+            diff = welch(values, base)
             row[f"vs {baseline} [95 % CI]"] = (
-                f"{diff['difference']:+.1f} [{diff['ci_low']:+.1f}, {diff['ci_high']:+.1f}]"
+                f"{diff.difference:+.1f} [{diff.ci_low:+.1f}, {diff.ci_high:+.1f}]"
             )
         for metric, title, fmt in [
             (eval_metric, eval_title, eval_fmt),
@@ -233,14 +253,12 @@ def ablation_table(
         if len(evaluated):
             row["mean actions: return"] = f"{evaluated['return_mean'].mean():.1f}"
             row[f"mean actions: {eval_title}"] = eval_fmt.format(evaluated[eval_metric].mean())
-        trend = finals["trend"]
-        picked = trend[(trend.part == part) & (trend.variant == variant)]["value"]
-        low, high = bootstrap_ci(picked)
-        row[TREND] = f"{picked.mean():+.1f} [{low:+.1f}, {high:+.1f}]" if len(picked) else ""
+        if "plateau" in finals:
+            row[PLATEAU] = plateau_text(finals["plateau"], part, variant)
         rows.append(row)
     columns = ["arm", "changes", "seeds", "return (mean ± std)", f"vs {baseline} [95 % CI]"]
     columns += [eval_title, "expl. var.", "std", "mean actions: return"]
-    columns += [f"mean actions: {eval_title}", TREND]
+    columns += [f"mean actions: {eval_title}"] + ([PLATEAU] if "plateau" in finals else [])
     return markdown_table(rows, columns)
 
 

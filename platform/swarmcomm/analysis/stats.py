@@ -1,6 +1,7 @@
 """Learning curves over seeds, final performance, IQM with bootstrap CIs, pairwise comparisons.
 
-Standard deviations are over seeds with ``ddof=0`` (a single seed has std 0).
+Standard deviations are the sample standard deviations over seeds (``ddof=1``; a curve of a
+single seed has std 0, a final value of one seed none).
 """
 
 import numpy as np
@@ -40,7 +41,7 @@ def learning_curves(
         points = points.rename(columns={"step": "iteration"})
     curves = (
         points.groupby([*GROUP, x])["value"]
-        .agg(mean="mean", std=lambda v: v.std(ddof=0), seeds="count")
+        .agg(mean="mean", std=lambda v: v.std(ddof=1) if len(v) > 1 else 0.0, seeds="count")
         .reset_index()
     )
     return curves
@@ -173,7 +174,7 @@ def final_performance(finals: pd.DataFrame) -> pd.DataFrame:
                 "variant": variant,
                 "seeds": len(v),
                 "mean": v.mean(),
-                "std": v.std(ddof=0),
+                "std": v.std(ddof=1) if len(v) > 1 else float("nan"),
                 "iqm": iqm(v),
                 "iqm_ci_low": low,
                 "iqm_ci_high": high,

@@ -20,11 +20,11 @@ from swarmcomm.analysis.report import (
     final_table,
     swarm_size_table,
 )
-from swarmcomm.learn import TrainConfig, evaluate_random
-from swarmcomm.learn.evaluate import evaluate_scripted
+from swarmcomm.learn import TrainConfig
 from swarmcomm.learn.scripted import scripted_controllers
 from swarmcomm.reproduce.pipeline import (
     Context,
+    baseline_values,
     evaluate_sizes,
     evaluated_rows,
     final_frames,
@@ -32,6 +32,7 @@ from swarmcomm.reproduce.pipeline import (
     part_variants,
 )
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
+from swarmcomm.runs.baselines import RANDOM, baseline_row
 from swarmcomm.runs.registry import Sweep, unique_cells
 
 Sizes = dict[str, pd.DataFrame]  # task -> evaluation rows
@@ -42,6 +43,7 @@ def grid_blocks(
 ) -> dict[str, str]:
     """The grid's generated blocks, by name: setup, ``final-PART``, claims, ``sizes-TASK``."""
     finals = final_frames(ctx, runs, sorted({cell.config.task for cell in sweep.cells}))
+    finals.update(baseline_frames(ctx, sweep))
     blocks = {"setup": setup_text(ctx, sweep, runs)}
     for part in sweep.parts:
         blocks[f"final-{part}"] = final_table(
@@ -50,6 +52,21 @@ def grid_blocks(
     blocks["claims"] = claims_table(ctx.spec.claims(lambda metric: finals.get(metric)))
     blocks.update(sizes_blocks(trained, random))
     return blocks
+
+
+def baseline_frames(ctx: Context, sweep: Sweep) -> dict[str, pd.DataFrame]:
+    """The specification's baseline values the claims read (`ReportSpec.baselines`): per name,
+    random commands' per-episode values of a metric on a part's arena, as a ``value`` column."""
+    frames = {}
+    as_panel = dict(ctx.spec.panels_at_other_settings)
+    for name, part, metric in ctx.spec.baselines:
+        cells = [cell for cell in sweep.cells if as_panel.get(cell.sweep, cell.sweep) == part]
+        if not cells:
+            continue
+        config = cells[0].config
+        values = baseline_values(ctx, config, RANDOM, config.n_agents, ctx.spec.baseline_episodes)
+        frames[name] = pd.DataFrame({"value": values[metric]})
+    return frames
 
 
 def sizes_blocks(trained: Sizes, random: Sizes, sweep: str | None = None) -> dict[str, str]:
@@ -83,6 +100,7 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
     for sweep, runs in supplements:
         config = sweep.cells[0].config
         finals = final_frames(ctx, runs, list(dict.fromkeys(c.config.task for c in sweep.cells)))
+        finals.update(baseline_frames(ctx, sweep))
         lines = [
             f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
             f"{config.episodes_per_iter} episodes, finished runs: "
@@ -138,8 +156,8 @@ def _renamed(finals: dict[str, pd.DataFrame], part: str, panel: str) -> Callable
 
     def finals_of(metric: str) -> pd.DataFrame | None:
         frame = finals.get(metric)
-        if frame is None:
-            return None
+        if frame is None or "part" not in frame.columns:  # a baseline's values: no parts
+            return frame
         return frame[frame.part == part].assign(part=panel)
 
     return finals_of
@@ -176,12 +194,11 @@ def bounds_block(ctx: Context, config: TrainConfig) -> str:
     sizes = sorted({5, 10, 20, *ctx.options.sizes})
     episodes, seed = max(ctx.options.episodes, 20), ctx.spec.eval_seed
     rows = []
-    for name in scripted_controllers(config.task):
+    for name in [*scripted_controllers(config.task), RANDOM]:
+        label = "random actions" if name == RANDOM else f"scripted {name}"
         for n in sizes:
-            evaluated = evaluate_scripted(name, config, n, episodes, seed)
-            rows.append({"controller": f"scripted {name}", **evaluated})
-    for n in sizes:
-        rows.append({"controller": "random actions", **evaluate_random(config, n, episodes, seed)})
+            values = baseline_values(ctx, config, name, n, episodes)
+            rows.append({"controller": label, **baseline_row(values, n)})
     return (
         bounds_table(rows, config.task)
         + f"\n\n{episodes} episodes per row, placements from evaluation seed {seed}."

@@ -14,15 +14,16 @@ import pandas as pd
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.analysis import (
-    final_trend,
     final_values,
     learning_curves,
+    plateau_gains,
 )
 from swarmcomm.analysis.figures import save_panels
 from swarmcomm.analysis.report import block_content, task_metrics
-from swarmcomm.learn import TrainConfig, evaluate_random
+from swarmcomm.learn import TrainConfig
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs import train as runs_train
+from swarmcomm.runs.baselines import RANDOM, Baseline, baseline_episodes, baseline_row
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.registry import Sweep, unique_cells
 from swarmcomm.runs.sweep import run_sweep
@@ -157,9 +158,20 @@ def evaluated_rows(
 
 
 def random_rows(ctx: Context, config: TrainConfig) -> pd.DataFrame:
-    """Uniformly random wheel commands on every size, same episodes and seed as the policies."""
-    episodes, seed = ctx.options.episodes, ctx.spec.eval_seed
-    return pd.DataFrame([evaluate_random(config, n, episodes, seed) for n in ctx.options.sizes])
+    """Uniformly random wheel commands on every size, same episodes and seed as the policies
+    (baseline runs of the store, evaluated and recorded when missing)."""
+    return pd.DataFrame(
+        [baseline_row(baseline_values(ctx, config, RANDOM, n), n) for n in ctx.options.sizes]
+    )
+
+
+def baseline_values(
+    ctx: Context, config: TrainConfig, controller: str, n_agents: int, episodes: int | None = None
+) -> dict:
+    """A reference controller's per-episode values on ``config``'s arena (`baseline_episodes`),
+    with the report's evaluation seed and, unless given, its episodes per evaluation."""
+    baseline = Baseline(controller, n_agents, episodes or ctx.options.episodes, ctx.spec.eval_seed)
+    return baseline_episodes(ctx.client, config, baseline, ctx.log)
 
 
 def finished_only(runs: pd.DataFrame) -> pd.DataFrame:
@@ -199,8 +211,9 @@ def export_figures(
 
 
 def final_frames(ctx: Context, runs: pd.DataFrame, tasks: list[str]) -> dict[str, pd.DataFrame]:
-    """`final_values` of the return and of the tasks' metrics, and ``trend`` of the return."""
+    """`final_values` of the return and of the tasks' metrics, and ``plateau`` of the return
+    (`plateau_gains`: is each curve at its plateau?)."""
     metrics = ["return_mean"] + [m for task in tasks for m, _, _ in task_metrics(task)]
     finals = {m: final_values(runs, ctx.histories, m) for m in metrics}
-    finals["trend"] = final_trend(runs, ctx.histories)
+    finals["plateau"] = plateau_gains(runs, ctx.histories)
     return finals

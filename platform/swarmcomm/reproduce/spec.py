@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from swarmcomm.analysis import check_supplement_claims, paper_claims
-from swarmcomm.analysis.claims import Claim
+from swarmcomm.analysis.claims import RANDOM_EDGES, Claim
 
 # metric name -> the per-seed final values of that metric (None when not recorded)
 Finals = Callable[[str], pd.DataFrame | None]
@@ -24,6 +24,9 @@ class ReportSpec:
         other_claims: claims for a part that is none of the grid's panels (a supplement).
         panels_at_other_settings: a supplement's part -> the grid's panel it trains at other
             settings (e.g. longer): that panel's claims are checked on it too.
+        baselines: ``(name, part, metric)``: the claims read random commands' per-episode
+            ``metric`` on ``part``'s arena as the final values of ``name``.
+        baseline_episodes: episodes of those baselines.
         eval_seed: placements of every evaluation episode.
         ablation_episodes: each ablation run's mean actions on at least this many placements.
         template: the report's text before its first generation.
@@ -34,6 +37,8 @@ class ReportSpec:
     claims: Callable[[Finals], list[Claim]]
     other_claims: Callable[[pd.DataFrame, str], list[Claim]]
     panels_at_other_settings: tuple[tuple[str, str], ...] = ()
+    baselines: tuple[tuple[str, str, str], ...] = ()
+    baseline_episodes: int = 32
     eval_seed: int = 12345
     ablation_episodes: int = 20
     template: str = "# Reproduction\n"
@@ -44,7 +49,8 @@ PAPER = ReportSpec(
     size_cells=(("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")),
     claims=paper_claims,
     other_claims=check_supplement_claims,
-    panels_at_other_settings=(("edge-obs-long", "edge-obs"),),
+    panels_at_other_settings=(("edge-obs-long", "edge-obs"), ("link-obs-r020", "link-obs")),
+    baselines=((RANDOM_EDGES, "edge-obs", "edges"),),
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"

@@ -61,11 +61,21 @@ class EdgeTask(TaskBase):
         ),
     )
     default_protocol = "2d"
+    fulfilled_rule = "every robot has a neighbour 10-16 cm away and no two robots are within 7 cm"
 
     def reward(self, scene: Scene, radius: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward ``[n_envs]`` and per-step metrics ``{name: [n_envs]}``."""
         edges, too_close = edge_counts_from_pairs(scene.pairs)
         return edges - PENALTY * too_close, {"edges": edges, "too_close": too_close}
+
+    def fulfilled(self, scene: Scene, radius: float) -> np.ndarray:
+        """``[n_envs]`` bool: every robot in an edge, no pair too close (`fulfilled_rule`)."""
+        pairs = scene.pairs
+        in_range = (pairs.distance >= EDGE_MIN) & (pairs.distance <= EDGE_MAX)
+        in_edge = np.bincount(pairs.first[in_range], minlength=scene.n_envs * scene.n_agents)
+        everyone = (in_edge.reshape(scene.n_envs, scene.n_agents) > 0).all(axis=1)
+        close = np.bincount(pairs.env[pairs.distance <= TOO_CLOSE], minlength=scene.n_envs)
+        return everyone & (close == 0)
 
     def draw(
         self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float

@@ -139,6 +139,7 @@ class LinkTask(TaskBase):
         ),
     )
     default_protocol = "2dsp"
+    fulfilled_rule = "a chain of robots links the two points"
 
     def place_points(self, rng: np.random.Generator, n_envs: int, arena_size: float) -> np.ndarray:
         return place_link_points(rng, n_envs, arena_size)
@@ -148,6 +149,10 @@ class LinkTask(TaskBase):
         lengths = shortest_paths(scene, radius).reshape(scene.n_envs, scene.n_agents, -1)
         quality, d_sp = link_quality(lengths, scene.point_distances(), scene.points, radius)
         return quality, {"linked": np.isfinite(d_sp).astype(np.float64), "link_quality": quality}
+
+    def fulfilled(self, scene: Scene, radius: float) -> np.ndarray:
+        """``[n_envs]`` bool: the two points are linked (`fulfilled_rule`)."""
+        return self.reward(scene, radius)[1]["linked"] > 0
 
     def draw(
         self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float

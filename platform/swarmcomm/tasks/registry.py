@@ -91,6 +91,14 @@ class Task(Interface):
         """Draw the task's structure for one arena (positions ``[N, 2]``, points ``[P, 2]``)."""
         ...
 
+    fulfilled_rule: str  # what `fulfilled` checks, in a line ("" when the task has no rule)
+
+    def fulfilled(self, scene: Scene, radius: float) -> np.ndarray | None:
+        """Per arena, is the task fulfilled in this state (``[n_envs]`` bool)? None for a task
+        without such a rule. Evaluation counts an episode a success when it is fulfilled in at
+        least half of its last 100 steps (`swarmcomm.learn.evaluate`)."""
+        ...
+
 
 class TaskBase:
     """Defaults for a task: no points of interest, no extra neighbour pairs, nothing drawn."""
@@ -113,6 +121,11 @@ class TaskBase:
     def draw(
         self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float
     ) -> None:
+        return None
+
+    fulfilled_rule: str = ""
+
+    def fulfilled(self, scene: Scene, radius: float) -> np.ndarray | None:
         return None
 
 

@@ -16,6 +16,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from swarmcomm.runs.baselines import BASELINE_KIND
 from swarmcomm.runs.tracking import CHECKPOINT_DIR, LAST_CHECKPOINT
 
 FORMAT = 1  # the newest format this version writes and reads
@@ -182,7 +183,7 @@ def read_run_file(path: Path, finished: bool = True) -> RunRecord:
         raise ArchiveError(f"{path}: holds a {record.status} run; {RUNS}/ holds finished ones")
     if not finished and CHECKPOINT_ITERATION_TAG not in record.tags:
         raise ArchiveError(f"{path}: not an unfinished snapshot (no checkpoint iteration)")
-    if FINAL_POLICY not in artifacts:
+    if FINAL_POLICY not in artifacts and record.tags.get("kind") != BASELINE_KIND:
         raise ArchiveError(f"{path}: holds no final policy ({FINAL_POLICY})")
     return record
 

@@ -27,6 +27,7 @@ from swarmcomm.runs.archive.files import (
     write_invocation_file,
     write_run_file,
 )
+from swarmcomm.runs.baselines import BASELINE_KIND, baseline_run_ids
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT, cell_states
 from swarmcomm.runs.invocations import RECORD, recorded_invocations
 from swarmcomm.runs.registry import Cell, load_sweep, sweep_name, unique_cells
@@ -60,8 +61,9 @@ def archive_sweeps(
     unfinished: bool = False,
 ) -> ArchiveReport:
     """Archive every finished cell of every recorded invocation of the named sweeps (those with
-    ``seeds`` / ``budget`` when given; the experiment file's cells when none is recorded), and
-    with ``unfinished`` a snapshot of every other cell that has a checkpoint."""
+    ``seeds`` / ``budget`` when given; the experiment file's cells when none is recorded), the
+    store's baseline evaluations (`swarmcomm.runs.baselines`), and with ``unfinished`` a
+    snapshot of every other cell that has a checkpoint."""
     report = ArchiveReport()
     cells: dict[str, Cell] = {}
     invocation_runs = []
@@ -85,7 +87,7 @@ def archive_sweeps(
         report.unfinished.append(f"{cell.sweep}/{cell.variant} seed {cell.seed}")
         if states[key].run_id and not states[key].never_started:
             started.append(states[key].run_id)
-    _archive(client, finished, invocation_runs, Path(out), report, log)
+    _archive(client, finished + baseline_run_ids(client), invocation_runs, Path(out), report, log)
     if unfinished:
         for run_id in started:
             _snapshot(client, run_id, Path(out), report, log)
@@ -213,12 +215,13 @@ def read_run(client: MlflowClient, run_id: str, training_state: bool = False) ->
     ``training_state``: its whole last checkpoint, to continue training from)."""
     run = client.get_run(run_id)
     tags = {k: v for k, v in run.data.tags.items() if k not in STORE_TAGS}
-    state = load_checkpoint(client, run_id)  # ValueError when it has none
-    if training_state:
-        tags[CHECKPOINT_ITERATION_TAG] = str(int(state["iteration"]))
     metrics = {name: _history(client, run_id, name) for name in sorted(run.data.metrics)}
     artifacts = _download(client, run_id, artifact_paths(client, run_id))
-    artifacts[FINAL_POLICY] = _state_bytes(state if training_state else _policy_only(state))
+    if tags.get("kind") != BASELINE_KIND:  # a baseline's controller is no policy
+        state = load_checkpoint(client, run_id)  # ValueError when it has none
+        if training_state:
+            tags[CHECKPOINT_ITERATION_TAG] = str(int(state["iteration"]))
+        artifacts[FINAL_POLICY] = _state_bytes(state if training_state else _policy_only(state))
     parent_invocation = _invocation_of(client, run.data.tags.get("mlflow.parentRunId"))
     experiment = client.get_experiment(run.info.experiment_id).name
     return RunRecord(
