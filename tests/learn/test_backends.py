@@ -198,6 +198,7 @@ def test_auto_takes_the_fast_path_where_it_is_supported_and_autograd_elsewhere()
         ("history", "fast"),
         ("history-relu", "autograd"),
         ("history-layernorm", "autograd"),
+        ("history-concat", "autograd"),
     ):
         policy = HistoryPolicy(2, 43, network=network)
         backend, reason = choose_backend("auto", policy, None, network)

@@ -8,6 +8,7 @@ from torch import nn
 from swarmcomm.cli import main
 from swarmcomm.learn import HistoryPolicy, TrainConfig
 from swarmcomm.learn.models import NETWORKS, NetworkOption, NetworkShape, register_network
+from swarmcomm.learn.models.registry import build_network
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import load_checkpoint, open_store
 
@@ -91,3 +92,20 @@ def test_list_shows_each_networks_options(pooled, capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     assert "option hidden: hidden units (default 32)" in out
+
+
+def test_the_concatenated_network_grows_with_the_history_squared_where_sharing_does_not():
+    """history-concat: the paper's widths on the concatenated window, no weight sharing."""
+    d = 43
+
+    def weights(network: str, h: int) -> int:
+        net = build_network(network, NetworkShape(h, d, 2))
+        return sum(p.numel() for p in net.parameters())
+
+    for h in (2, 4, 8):
+        concat = (h * d + 1) * h * 128 + (h * 128 + 1) * h * 16 + (h * 16 + 1) * 64 + 65 * 2
+        shared = (d + 1) * 128 + 129 * 16 + (h * 16 + 1) * 64 + 65 * 2
+        assert weights("history-concat", h) == concat
+        assert weights("history", h) == shared
+        net = build_network("history-concat", NetworkShape(h, d, 2))
+        assert net(torch.zeros(5, 3, h, d)).shape == (5, 3, 2)

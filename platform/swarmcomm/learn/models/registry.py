@@ -165,5 +165,10 @@ for _network in (
         "the paper's with a LayerNorm after each hidden layer's affine map",
         f"{_BUILTIN}:layernorm",
     ),
+    Network(
+        "history-concat",
+        "the paper's widths on the concatenated window: no weight sharing between its pairs",
+        f"{_BUILTIN}:concatenated",
+    ),
 ):
     NETWORKS.register(_network.name, _network)
