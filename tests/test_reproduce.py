@@ -212,7 +212,7 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "fresh-clone"))
     assert main(["import", str(archive)]) == 0
     expected = generated_blocks(reproduced.text)
-    assert len(expected) == 12 and all(body.strip() for body in expected.values())
+    assert len(expected) == 16 and all(body.strip() for body in expected.values())
     report = tmp_path / "REPRODUCTION.md"
     report.write_text(replace_blocks(reproduced.text, dict.fromkeys(expected, "")))
     figures = tmp_path / "figures"
@@ -222,7 +222,12 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     client = MlflowClient(f"sqlite:///{tmp_path / 'fresh-clone' / 'mlflow.db'}")
     cells = client.get_experiment_by_name("sweeps").experiment_id
     before = {r.info.run_id for r in client.search_runs([cells], "tags.kind = 'cell'")}
+    baselines = client.get_experiment_by_name("baselines").experiment_id
+    imported_baselines = {r.info.run_id for r in client.search_runs([baselines])}
+    assert imported_baselines  # random commands' and the scripted chain's evaluations
     assert main([*args, "--no-train"]) == 0
+    # every baseline read back from the archive, none simulated again on this machine
+    assert {r.info.run_id for r in client.search_runs([baselines])} == imported_baselines
     assert generated_blocks(report.read_text()) == expected
     for table in ("paper-final.csv", "paper-curves.csv"):  # the same but for the runs' new ids
         ours, theirs = (pd.read_csv(f / table) for f in (figures, reproduced.figures))

@@ -105,6 +105,8 @@ def plateau_text(plateau: pd.DataFrame, part: str, variant: str) -> str:
     if rows.empty:
         return ""
     row = rows.iloc[0]
+    if np.isnan(row.share):  # a final value of zero (or too few iterations)
+        return "n/a"
     return f"{row.share:+.1%} [{100 * row.share_low:+.1f}, {100 * row.share_high:+.1f}]"
 
 
@@ -149,7 +151,7 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
             "policy": f"{variant} (trained on 10)",
             "robots": int(agents),
             "seeds": len(values),
-            "return (mean ± std)": f"{values.mean():.1f} ± {values.std(ddof=0):.1f}",
+            "return (mean ± std)": f"{values.mean():.1f} ± {std_text(values)}",
             "beats random": "yes" if _beats_random(group, random) else "no",
         }
         for metric, title, fmt in metrics:
@@ -168,6 +170,53 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
         rows.append(row)
     columns = ["policy", "robots", "seeds", "return (mean ± std)"]
     columns += [title for _, title, _ in metrics] + ["beats random"]
+    return markdown_table(rows, columns)
+
+
+MEASURES = (  # evaluation's measures: (name, title, format)
+    ("success", "success (mean ± std)", "{:.0%}"),
+    ("spread", "spread (m)", "{:.3f}"),
+    ("coverage", "coverage", "{:.0%}"),
+)
+
+
+def measures_table(
+    trained: pd.DataFrame, random: dict[str, np.ndarray], variants: list[str]
+) -> str:
+    """Each variant's final policies (mean actions) against random commands on the training
+    swarm size: task success per episode, spread and coverage (`episode_values`).
+
+    Args:
+        trained: rows variant, seed and the measures (each the mean over a run's episodes).
+        random: the random commands' per-episode values of the same evaluation.
+        variants: the rows, in this order.
+    """
+    names = [(m, t, f) for m, t, f in MEASURES if m in trained.columns and m in random]
+    rows = []
+    for variant in variants:
+        group = trained[trained.variant == variant]
+        if group.empty:
+            continue
+        row = {"policy": variant, "seeds": len(group)}
+        for metric, title, fmt in names:
+            values = group[metric].to_numpy(dtype=float)
+            spread = f" ± {fmt.format(values.std(ddof=1))}" if len(values) > 1 else ""
+            row[title] = fmt.format(values.mean()) + spread
+            if metric != "success" and len(values) > 1:
+                c = welch(values, random[metric])
+                row[f"{metric} − random [95 % CI]"] = (
+                    f"{c.difference:+.3f} [{c.ci_low:+.3f}, {c.ci_high:+.3f}]"
+                )
+        rows.append(row)
+    base = {"policy": "random commands", "seeds": f"{len(random['return'])} episodes"}
+    for metric, title, fmt in names:
+        base[title] = fmt.format(random[metric].mean())
+    rows.append(base)
+    columns = ["policy", "seeds"]
+    for metric, title, _ in names:
+        columns.append(title)
+        if metric != "success":
+            columns.append(f"{metric} − random [95 % CI]")
     return markdown_table(rows, columns)
 
 

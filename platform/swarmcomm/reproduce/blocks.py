@@ -9,7 +9,7 @@ import pandas as pd
 from mlflow import MlflowClient
 
 from swarmcomm.analysis import final_values, metric_histories
-from swarmcomm.analysis.claims import Claim
+from swarmcomm.analysis.claims import Claim, margin_sensitivity
 from swarmcomm.analysis.report import (
     ablation_table,
     beats_random_everywhere,
@@ -18,6 +18,8 @@ from swarmcomm.analysis.report import (
     config_changes,
     duration,
     final_table,
+    markdown_table,
+    measures_table,
     swarm_size_table,
 )
 from swarmcomm.learn import TrainConfig
@@ -34,6 +36,7 @@ from swarmcomm.reproduce.pipeline import (
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs.baselines import RANDOM, baseline_row
 from swarmcomm.runs.registry import Sweep, unique_cells
+from swarmcomm.tasks import get_task
 
 Sizes = dict[str, pd.DataFrame]  # task -> evaluation rows
 
@@ -49,8 +52,50 @@ def grid_blocks(
         blocks[f"final-{part}"] = final_table(
             finals, part, part_variants(sweep, part), part_task(sweep, part)
         )
-    blocks["claims"] = claims_table(ctx.spec.claims(lambda metric: finals.get(metric)))
+    claims = ctx.spec.claims(lambda metric: finals.get(metric))
+    blocks["claims"] = claims_table(claims)
+    if ctx.spec.claims_at_margin is not None:
+        blocks["margins"] = margins_table(ctx, finals)
+    blocks.update(measures_blocks(ctx, sweep, runs))
     blocks.update(sizes_blocks(trained, random))
+    return blocks
+
+
+def margins_table(ctx: Context, finals: dict[str, pd.DataFrame]) -> str:
+    """The equivalence claims' verdicts at margins of 5, 10 and 20 % (`margin_sensitivity`)."""
+    table = margin_sensitivity(lambda margin: ctx.spec.claims_at_margin(finals.get, margin))
+    if table.empty:
+        return "No equivalence claim could be tested."
+    return markdown_table(table.to_dict("records"), list(table.columns))
+
+
+def measures_blocks(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> dict[str, str]:
+    """Per panel, block ``measures-PART``: every finished run's final policy on fresh placements
+    with the training swarm size (success, spread, coverage) against random commands."""
+    blocks = {}
+    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    for part in sweep.parts:
+        cells = finished[finished.part == part]
+        if cells.empty:
+            continue
+        config = next(cell.config for cell in sweep.cells if cell.sweep == part)
+        n = config.n_agents
+        rows = [
+            {"variant": cell.variant, "seed": cell.seed, **evaluated_rows(ctx, cell.run_id, [n])[0]}
+            for cell in cells.itertuples()
+        ]
+        random = baseline_values(ctx, config, RANDOM, n)
+        rule = get_task(config.task).fulfilled_rule
+        blocks[f"measures-{part}"] = (
+            measures_table(pd.DataFrame(rows), random, part_variants(sweep, part))
+            + f"\n\n{n} robots, {ctx.options.episodes} episodes per run (placements from seed "
+            f"{ctx.spec.eval_seed}), mean actions. Success: the task is fulfilled ({rule}) in "
+            f"at least half of the episode's last 100 steps; spread: the mean distance between "
+            f"two robots over those steps"
+            + ("; coverage: the share of the segment between the points within the radius of "
+               "a robot" if "coverage" in random else "")
+            + "."
+        )  # fmt: skip
     return blocks
 
 

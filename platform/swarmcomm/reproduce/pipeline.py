@@ -137,7 +137,8 @@ def evaluated_rows(
     """The run's evaluation on every size: read back from its metrics, or run now."""
     sizes = sizes or ctx.options.sizes
     metrics = ctx.client.get_run(run_id).data.metrics
-    if all(f"eval_return_mean_n{n}" in metrics for n in sizes):
+    # (an evaluation recorded before the measures existed has no spread: evaluated again)
+    if all(f"eval_return_mean_n{n}" in metrics and f"eval_spread_n{n}" in metrics for n in sizes):
         rows = []
         for n in sizes:
             suffix = f"_n{n}"

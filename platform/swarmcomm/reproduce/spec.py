@@ -22,6 +22,8 @@ class ReportSpec:
         size_cells: ``(part, variant)`` whose final policies are run on other swarm sizes.
         claims: the claims checked on the grid's final values.
         other_claims: claims for a part that is none of the grid's panels (a supplement).
+        claims_at_margin: the claims with another equivalence margin (a share of the
+            reference's mean), for the margin-sensitivity table; None: no such table.
         panels_at_other_settings: a supplement's part -> the grid's panel it trains at other
             settings (e.g. longer): that panel's claims are checked on it too.
         baselines: ``(name, part, metric)``: the claims read random commands' per-episode
@@ -36,6 +38,7 @@ class ReportSpec:
     size_cells: tuple[tuple[str, str], ...]
     claims: Callable[[Finals], list[Claim]]
     other_claims: Callable[[pd.DataFrame, str], list[Claim]]
+    claims_at_margin: Callable[[Finals, float], list[Claim]] | None = None
     panels_at_other_settings: tuple[tuple[str, str], ...] = ()
     baselines: tuple[tuple[str, str, str], ...] = ()
     baseline_episodes: int = 32
@@ -49,6 +52,7 @@ PAPER = ReportSpec(
     size_cells=(("edge-obs", "2d"), ("link-obs", "2d"), ("link-obs", "2dsp")),
     claims=paper_claims,
     other_claims=check_supplement_claims,
+    claims_at_margin=paper_claims,
     panels_at_other_settings=(("edge-obs-long", "edge-obs"), ("link-obs-r020", "link-obs")),
     baselines=((RANDOM_EDGES, "edge-obs", "edges"),),
     template=(
