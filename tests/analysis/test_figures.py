@@ -1,6 +1,13 @@
 import pandas as pd
 
-from swarmcomm.analysis.figures import curve_figure, save_panels, variant_color
+from swarmcomm.analysis.figures import (
+    PALETTE,
+    curve_figure,
+    figure_colors,
+    save_panels,
+    variant_color,
+)
+from swarmcomm.reproduce.pipeline import figure_x
 
 
 def curves(part: str, variants: list[str]) -> pd.DataFrame:
@@ -24,7 +31,35 @@ def test_a_variant_keeps_its_colour_across_panels_and_orders():
     assert len(set(link.values())) == 4  # distinct within a panel
     history = line_colors(curve_figure(curves("edge-history", ["h2", "h4", "h8"])))
     assert history["h2"] == edge["2d"]  # the same cell
+    assert len(set(history.values())) == 3
     assert variant_color("my-new-arm") == variant_color("my-new-arm")
+
+
+def test_up_to_twelve_arms_of_one_figure_get_distinct_colours():
+    """An ablation's arms (names the palette does not fix) beside the paper's variants."""
+    arms = ["faithful", "central", "nopath", "combined", "ep8", "kl02", "logstd0", "obsnorm"]
+    variants = ["2dsp", "2d", *arms, "r022", "sensor"]
+    colors = figure_colors(variants)
+    assert len(variants) == 12 and len(set(colors.values())) == 12
+    assert set(colors.values()) == set(PALETTE)
+    assert colors["2dsp"] == variant_color("2dsp") and colors["sensor"] == variant_color("sensor")
+    figure = curve_figure(curves("link-ablations", variants))
+    assert len(set(line_colors(figure).values())) == 12
+
+
+def test_a_figure_of_runs_with_unlike_iterations_is_drawn_against_environment_steps():
+    runs = pd.DataFrame({"run_id": ["a", "b"]})
+
+    def histories(per_iteration_b: float) -> pd.DataFrame:
+        rows = [
+            {"run_id": r, "metric": "env_steps", "step": i, "value": i * per}
+            for r, per in (("a", 8000.0), ("b", per_iteration_b))
+            for i in range(1, 4)
+        ]
+        return pd.DataFrame(rows)
+
+    assert figure_x(runs, histories(8000.0)) == "iteration"
+    assert figure_x(runs, histories(4000.0)) == "env_steps"  # an arm of half-size iterations
 
 
 def test_exported_figures_use_the_same_colours(tmp_path):

@@ -6,20 +6,24 @@ from pathlib import Path
 import pandas as pd
 import plotly.graph_objects as go
 
+# A qualitative palette of 12 distinct colours (matplotlib's tab10, then black and gold).
 PALETTE = [
-    "#1f77b4",
-    "#d62728",
-    "#2ca02c",
-    "#9467bd",
-    "#ff7f0e",
-    "#8c564b",
-    "#17becf",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
+    "#1f77b4",  # blue
+    "#d62728",  # red
+    "#2ca02c",  # green
+    "#9467bd",  # purple
+    "#ff7f0e",  # orange
+    "#8c564b",  # brown
+    "#e377c2",  # pink
+    "#7f7f7f",  # grey
+    "#bcbd22",  # olive
+    "#17becf",  # cyan
+    "#000000",  # black
+    "#e7ba52",  # gold
 ]
-# One colour per variant in every panel, page and exported figure. History 2 of the edge task
-# is the 2d cell of the observation panel, so h2 and 2d share theirs.
+# The paper's variants keep one colour in every panel, page and exported figure (history 2 of
+# the edge task is the 2d cell of the observation panel, so h2 and 2d share theirs); every
+# other variant of a figure takes a palette colour that no variant of that figure holds.
 VARIANT_COLORS = {
     "2d": "#1f77b4",
     "h2": "#1f77b4",
@@ -27,26 +31,40 @@ VARIANT_COLORS = {
     "d": "#2ca02c",
     "b": "#9467bd",
     "2dsp": "#ff7f0e",
+    "h4": "#e377c2",
     "h8": "#8c564b",
-    "h4": "#17becf",
-    "2dsp-count": "#e377c2",
     "sensor": "#7f7f7f",
-    "2dsp-nopath": "#bcbd22",
 }
 
 
+def figure_colors(variants: list[str]) -> dict[str, str]:
+    """A colour per variant of one figure, distinct for up to 12 variants: the paper's
+    variants their fixed ones, the others the unused palette colours in the order given."""
+    colors = {v: VARIANT_COLORS[v] for v in variants if v in VARIANT_COLORS}
+    free = [c for c in PALETTE if c not in set(colors.values())] or PALETTE
+    others = [v for v in dict.fromkeys(variants) if v not in colors]
+    colors.update({v: free[i % len(free)] for i, v in enumerate(others)})
+    return colors
+
+
 def variant_color(variant: str) -> str:
-    """The variant's colour: fixed for the paper's variants, else a stable pick by its name."""
+    """The variant's colour alone: fixed for the paper's variants, else a stable pick by its
+    name (a figure of several variants uses `figure_colors`)."""
     if variant in VARIANT_COLORS:
         return VARIANT_COLORS[variant]
     digest = hashlib.sha256(variant.encode()).digest()
     return PALETTE[int.from_bytes(digest[:4], "big") % len(PALETTE)]
 
 
+X_LABELS = {"iteration": "iteration", "env_steps": "environment steps"}
+BAND_ALPHA = 0.25
+
+
 PANEL_TITLES = {
     "edge-history": "edge task: history length (2d)",
     "edge-obs": "edge task: observation models (history 2)",
     "link-obs": "link task: observation models (history 2, radius 0.24 m)",
+    "link-obs-r020": "link task: observation models (history 2, radius 0.2 m)",
     "edge-obs-long": "edge task: observation models, 400 iterations (history 2)",
     "link-faithful-long": "link/2dsp at 0.2 m to 10 M env steps (history 2)",
     "link-ablations": "link/2dsp ablations, 1.2 M env steps each",
@@ -58,8 +76,9 @@ def curve_figure(
 ) -> go.Figure:
     """One line per variant with a filled mean +/- 1 std band; seeds counted in the legend."""
     figure = go.Figure()
+    colors = figure_colors(list(dict.fromkeys(curves["variant"])))
     for variant, group in curves.groupby("variant", sort=False):
-        color = variant_color(variant)
+        color = colors[variant]
         group = group.sort_values(x)
         seeds = int(group["seeds"].max())
         upper, lower = group["mean"] + group["std"], group["mean"] - group["std"]
@@ -68,7 +87,7 @@ def curve_figure(
                 x=pd.concat([group[x], group[x][::-1]]),
                 y=pd.concat([upper, lower[::-1]]),
                 fill="toself",
-                fillcolor=_rgba(color, 0.2),
+                fillcolor=_rgba(color, BAND_ALPHA),
                 line={"width": 0},
                 hoverinfo="skip",
                 showlegend=False,
@@ -85,10 +104,12 @@ def curve_figure(
             )
         )
     figure.update_layout(
-        title=title,
-        xaxis_title=x.replace("_", " "),
+        # left-aligned, and the toolbar set upright at the right edge: it never covers a title
+        title={"text": title, "x": 0.01, "xanchor": "left"},
+        modebar={"orientation": "v"},
+        xaxis_title=X_LABELS.get(x, x.replace("_", " ")),
         yaxis_title=y_label,
-        margin={"l": 40, "r": 10, "t": 40, "b": 40},
+        margin={"l": 40, "r": 40, "t": 50, "b": 40},
         height=380,
         legend={"orientation": "h", "y": -0.25},
     )
@@ -109,11 +130,12 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
 
     parts = list(dict.fromkeys(curves["part"]))
     fig, axes = plt.subplots(1, len(parts), figsize=(5 * len(parts), 3.8), squeeze=False)
+    colors = figure_colors(list(dict.fromkeys(curves["variant"])))
     for ax, part in zip(axes[0], parts, strict=True):
         panel = curves[curves.part == part]
         for variant, group in panel.groupby("variant", sort=False):
             group = group.sort_values(x)
-            color = variant_color(variant)
+            color = colors[variant]
             ax.plot(
                 group[x],
                 group["mean"],
@@ -125,11 +147,13 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
                 group["mean"] - group["std"],
                 group["mean"] + group["std"],
                 color=color,
-                alpha=0.2,
+                alpha=BAND_ALPHA,
                 linewidth=0,
             )
+            for edge in (group["mean"] - group["std"], group["mean"] + group["std"]):
+                ax.plot(group[x], edge, color=color, alpha=0.5, linewidth=0.5)
         ax.set_title(PANEL_TITLES.get(part, part), fontsize=10)
-        ax.set_xlabel(x.replace("_", " "))
+        ax.set_xlabel(X_LABELS.get(x, x.replace("_", " ")))
         ax.set_ylabel("average return")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

@@ -196,19 +196,33 @@ def export_figures(
     runs writes nothing (a committed figure is never replaced by an empty one)."""
     written = []
     curves = learning_curves(runs, ctx.histories)
-    panels = [curves, *(learning_curves(e, ctx.histories) for e in extra)]
-    for part_curves in panels:
-        for part in dict.fromkeys(part_curves["part"]):
+    for frame in [runs, *extra]:
+        for part in dict.fromkeys(frame["part"]):
+            part_runs = frame[frame.part == part]
+            x = figure_x(part_runs, ctx.histories)
+            panel = learning_curves(part_runs, ctx.histories, x=x)
+            if panel.empty:
+                continue
             for suffix in ("png", "svg"):
-                panel = part_curves[part_curves.part == part]
-                written.append(save_panels(panel, out / f"{part}.{suffix}"))
+                written.append(save_panels(panel, out / f"{part}.{suffix}", x))
     if not curves.empty:
         name = ctx.spec.sweep
-        written.append(save_panels(curves, out / f"{name}.png"))
+        x = figure_x(runs, ctx.histories)
+        written.append(
+            save_panels(learning_curves(runs, ctx.histories, x=x), out / f"{name}.png", x)
+        )
         curves.to_csv(out / f"{name}-curves.csv", index=False)
         final_values(runs, ctx.histories).to_csv(out / f"{name}-final.csv", index=False)
         written += [out / f"{name}-curves.csv", out / f"{name}-final.csv"]
     return written
+
+
+def figure_x(runs: pd.DataFrame, histories: pd.DataFrame) -> str:
+    """A figure's x axis: iterations where its runs' iterations are all alike in environment
+    steps, else environment steps (an arm with half-size iterations plots at its experience)."""
+    steps = histories[(histories.metric == "env_steps") & histories.run_id.isin(runs.run_id)]
+    per_iteration = (steps["value"] / steps["step"]).round(6).unique()
+    return "iteration" if len(per_iteration) <= 1 else "env_steps"
 
 
 def final_frames(ctx: Context, runs: pd.DataFrame, tasks: list[str]) -> dict[str, pd.DataFrame]:
