@@ -12,7 +12,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 from PIL import Image
 
-from swarmcomm.analysis.report import replace_blocks
+from swarmcomm.analysis.report import block, replace_blocks
 from swarmcomm.cli import main
 
 PANELS = {
@@ -199,6 +199,32 @@ def generated_blocks(text: str) -> dict[str, str]:
     return {
         name: re.sub(r"^- written .*$", "", body, flags=re.M) for name, body in BLOCK.findall(text)
     }
+
+
+def test_a_block_an_appendix_holds_is_rewritten_there_and_not_in_the_report(
+    reproduced, tmp_path, monkeypatch
+):
+    """The report's long supplements live in files of their own beside it (`ReportSpec.
+    appendices`): their blocks are regenerated in place; the rest stays in the report."""
+    reproduced.use(monkeypatch)
+    report = tmp_path / "REPRODUCTION.md"
+    main_text = replace_blocks(reproduced.text, {"ablation-tiny-ablation": ""})
+    main_text = main_text.replace(
+        block("ablation-tiny-ablation", ""), "See docs/reproduction/link-task.md."
+    )
+    report.write_text(main_text)
+    appendix = tmp_path / "docs" / "reproduction" / "link-task.md"
+    appendix.parent.mkdir(parents=True)
+    appendix.write_text("# The link task\n\n" + block("ablation-tiny-ablation", "stale") + "\n")
+    args = list(reproduced.args)
+    args[args.index("--report") + 1] = str(report)
+    args[args.index("--figures") + 1] = str(tmp_path / "figures")
+    assert main([*args, "--no-train"]) == 0
+    expected = generated_blocks(reproduced.text)["ablation-tiny-ablation"]
+    assert generated_blocks(appendix.read_text()) == {"ablation-tiny-ablation": expected}
+    regenerated = report.read_text()
+    assert "ablation-tiny-ablation" not in generated_blocks(regenerated)
+    assert generated_blocks(regenerated)["claims"] == generated_blocks(reproduced.text)["claims"]
 
 
 def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(

@@ -14,7 +14,17 @@ from swarmcomm.runs.registry import Sweep
 from swarmcomm.runs.tracking import search_all
 from swarmcomm.tasks import all_metrics
 
-RUN_COLUMNS = ["part", "variant", "seed", "key", "run_id", "status", "iteration", "return_mean"]
+RUN_COLUMNS = [
+    "part",
+    "variant",
+    "seed",
+    "key",
+    "run_id",
+    "status",
+    "iteration",
+    "return_mean",
+    "git_commit",
+]
 TRAINING_CURVES = ("return_mean", "return_std", "env_steps")  # logged for every task
 
 
@@ -29,7 +39,9 @@ def sweep_runs(
     """One row per cell of the sweep (shared cells appear in each part they belong to).
 
     Columns: part (the sweep file the cell comes from), variant, seed, key, run_id (None while
-    pending), status (FINISHED, RUNNING, FAILED, KILLED or PENDING), iteration, return_mean.
+    pending), status (FINISHED, RUNNING, FAILED, KILLED or PENDING), iteration, return_mean,
+    git_commit (of the code that trained it). Of several finished runs of one key (trained
+    twice, in two stores later merged) the earliest is the cell's.
     """
     exp = client.get_experiment_by_name(experiment)
     runs = search_all(client, [exp.experiment_id], "tags.kind = 'cell'") if exp else []
@@ -51,6 +63,7 @@ def sweep_runs(
                 "status": run.info.status if run else "PENDING",
                 "iteration": int(run.data.tags.get("iteration", 0)) if run else 0,
                 "return_mean": run.data.metrics.get("return_mean") if run else None,
+                "git_commit": run.data.tags.get("git_commit") if run else None,
             }
         )
     return pd.DataFrame(rows, columns=RUN_COLUMNS)

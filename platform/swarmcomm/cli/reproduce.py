@@ -8,7 +8,6 @@ from pathlib import Path
 
 from swarmcomm.cli.options import (
     add_backend,
-    add_budget,
     add_placement,
     add_seeds,
     add_store,
@@ -16,13 +15,22 @@ from swarmcomm.cli.options import (
     positive_int,
 )
 from swarmcomm.cli.progress import make_sweep_display
+from swarmcomm.learn.config import BUDGETS
+
+FILES_BUDGET = "files"  # each experiment file at its own budget
 
 
 def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     reproduce = sub.add_parser(
         "reproduce", help="the paper's grid: sweeps, swarm-size evaluations, figures, report"
     )
-    add_budget(reproduce, default="quick")
+    reproduce.add_argument(
+        "--budget",
+        choices=[*BUDGETS, FILES_BUDGET],
+        default="quick",
+        help=f"one budget for every cell, or {FILES_BUDGET!r}: each experiment file's own "
+        "(the paper's grid: 5M for the edge panels, 10M for the link panel)",
+    )
     add_seeds(reproduce, default=8, help="seeds per variant")
     add_backend(reproduce)
     reproduce.add_argument("--agents", default="5,10,20,40", help="swarm sizes to evaluate")
@@ -81,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from swarmcomm.reproduce import Options, reproduce
 
     options = Options(
-        budget=args.budget,
+        budget=None if args.budget == FILES_BUDGET else args.budget,
         seeds=args.seeds,
         workers=args.workers,
         backend=args.backend,

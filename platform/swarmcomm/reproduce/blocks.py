@@ -265,23 +265,41 @@ def training_seconds(client: MlflowClient, run_ids: list[str]) -> float:
 
 
 def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
-    """Budget, seeds, cells and the training time of the sweep's finished runs."""
-    config, options = sweep.cells[0].config, ctx.options
+    """Each part's budget, the seeds, the cells, the commits that trained them and the
+    training time of the sweep's finished runs."""
+    options = ctx.options
     finished = runs[runs.status == "FINISHED"].drop_duplicates("key")
     compute = training_seconds(ctx.client, list(finished["run_id"]))
-    episodes = config.iterations * config.episodes_per_iter
+    commits = finished["git_commit"].fillna("unknown").value_counts()
+    trained_by = ", ".join(f"`{commit[:12]}` ({n} runs)" for commit, n in commits.items())
     return "\n".join(
         [
-            f"- budget `{options.budget}`: {config.iterations} iterations x "
-            f"{config.episodes_per_iter} episodes of {config.episode_steps} steps "
-            f"= {episodes} episodes, {episodes * config.episode_steps * config.n_agents:,} "
-            f"robot-steps per run",
+            *budget_lines(sweep),
             f"- seeds per variant: {options.seeds}; finished runs: "
             f"{len(finished)} of {len(unique_cells(sweep))}",
+            f"- trained by commit {trained_by or 'none yet'}",
             f"- training time summed over runs (their iterations' collection and update): "
             f"{duration(compute)}, {duration(compute / max(len(finished), 1))} per run",
-            f"- final value of a run: its mean return over the last 10 iterations; swarm sizes: "
-            f"{options.episodes} episodes per size, evaluation seed {ctx.spec.eval_seed}",
+            f"- final value of a run: its mean return over the last 10 iterations; evaluations: "
+            f"{options.episodes} episodes per run and swarm size, evaluation seed "
+            f"{ctx.spec.eval_seed}",
             f"- written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
         ]
     )
+
+
+def budget_lines(sweep: Sweep) -> list[str]:
+    """One line per distinct budget of the sweep's parts: iterations, episodes, steps."""
+    budgets: dict[tuple, list[str]] = {}
+    for part in sweep.parts:
+        config = next(cell.config for cell in sweep.cells if cell.sweep == part)
+        shape = (config.iterations, config.episodes_per_iter, config.episode_steps, config.n_agents)
+        budgets.setdefault(shape, []).append(part)
+    lines = []
+    for (iterations, episodes, steps, agents), parts in budgets.items():
+        env_steps = iterations * episodes * steps
+        lines.append(
+            f"- {', '.join(parts)}: {iterations} iterations x {episodes} episodes of {steps} "
+            f"steps = {env_steps:,} environment steps ({env_steps * agents:,} robot-steps) per run"
+        )
+    return lines

@@ -31,7 +31,7 @@ from swarmcomm.runs.sweep import run_sweep
 
 @dataclass
 class Options:
-    budget: str = "quick"
+    budget: str | None = "quick"  # None: each experiment file's own
     seeds: int = 8
     workers: int | None = None
     backend: str = "local"

@@ -6,7 +6,7 @@ from pathlib import Path
 import pandas as pd
 
 from swarmcomm.analysis import metric_histories, sweep_runs
-from swarmcomm.analysis.report import replace_blocks
+from swarmcomm.analysis.report import block_content, replace_blocks
 from swarmcomm.reproduce.blocks import grid_blocks, supplement_blocks
 from swarmcomm.reproduce.pipeline import (
     Context,
@@ -41,14 +41,20 @@ def reproduce(
     if options.train:
         train_grids([sweep, *supplements], options, show_sweep, log)
     text = options.report.read_text() if options.report.exists() else spec.template
+    appendices = {
+        path: path.read_text()
+        for path in (options.report.parent / name for name in spec.appendices)
+        if path.exists()
+    }
+    every_text = "\n".join([text, *appendices.values()])  # where each block lives, to keep it
     runs = finished_only(sweep_runs(ctx.client, sweep, options.experiment))
-    write_grid = keeps_record(ctx, text, "setup", runs, sweep.name)
+    write_grid = keeps_record(ctx, every_text, "setup", runs, sweep.name)
     # A supplement may be cut short: report its finished runs only, never partial curves.
     extra = []
     for supplement in supplements:
         supplement_runs = finished_only(sweep_runs(ctx.client, supplement, options.experiment))
         name = f"{'ablation' if supplement.baseline else 'final'}-{supplement.name}"
-        if keeps_record(ctx, text, name, supplement_runs, supplement.name):
+        if keeps_record(ctx, every_text, name, supplement_runs, supplement.name):
             extra.append((supplement, supplement_runs))
     if write_grid:
         finished = runs[runs.status == "FINISHED"]
@@ -65,5 +71,10 @@ def reproduce(
     log(f"[4/4] report -> {options.report}")
     blocks = grid_blocks(ctx, sweep, runs, *sizes) if write_grid else {}
     blocks.update(supplement_blocks(ctx, extra))
+    for path, appendix in appendices.items():  # a block an appendix holds is written there
+        held = {name: body for name, body in blocks.items() if block_content(appendix, name)}
+        if held:
+            path.write_text(replace_blocks(appendix, held))
+        blocks = {name: body for name, body in blocks.items() if name not in held}
     options.report.write_text(replace_blocks(text, blocks))
     return options.report

@@ -31,6 +31,9 @@ class ReportSpec:
         baseline_episodes: episodes of those baselines.
         eval_seed: placements of every evaluation episode.
         ablation_episodes: each ablation run's mean actions on at least this many placements.
+        appendices: files beside the report (paths relative to its folder) whose generated
+            blocks are rewritten in place: a block lives in the main report unless one of them
+            holds its markers.
         template: the report's text before its first generation.
     """
 
@@ -44,6 +47,7 @@ class ReportSpec:
     baseline_episodes: int = 32
     eval_seed: int = 12345
     ablation_episodes: int = 20
+    appendices: tuple[str, ...] = ()
     template: str = "# Reproduction\n"
 
 
@@ -55,6 +59,7 @@ PAPER = ReportSpec(
     claims_at_margin=paper_claims,
     panels_at_other_settings=(("edge-obs-long", "edge-obs"), ("link-obs-r020", "link-obs")),
     baselines=((RANDOM_EDGES, "edge-obs", "edges"),),
+    appendices=("docs/reproduction/link-task.md", "docs/reproduction/rechecks.md"),
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"
