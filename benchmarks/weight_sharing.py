@@ -101,6 +101,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="write the figures as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    load = os.getloadavg()[0]  # other work on the machine slows the times, not the counts
     rows = [measure(n, h, args.repeats) for h in HISTORIES for n in NETWORKS]
     header = f"{'network':16} {'H':>2} {'params':>9} {'MACs/decision':>14}"
     print(f"{header} {'step ms':>8} {'train ms':>9}")
@@ -116,6 +117,8 @@ def main() -> None:
             "cpu": cpu_name(),
             "torch": torch.__version__,
             "threads": 1,
+            "cores": os.cpu_count(),
+            "load_average": round(load, 2),
             "pair_dim": PAIR_DIM,
             "step_windows": STEP_WINDOWS,
             "train_windows": TRAIN_WINDOWS,

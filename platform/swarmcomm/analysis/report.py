@@ -327,3 +327,41 @@ def bounds_table(rows: list[dict[str, float]], task: str) -> str:
         lines.append(line)
     columns = ["controller", "robots", spread]
     return markdown_table(lines, columns + [title for _, title, _ in metrics])
+
+
+def weight_sharing_table(record: dict) -> str:
+    """`benchmarks/weight_sharing.py`'s record: per history, the shared network against the
+    concatenated one (parameters, multiply-adds per decision, times on the recorded CPU)."""
+    rows = {(r["history"], r["network"]): r for r in record["rows"]}
+    lines = []
+    for history in sorted({h for h, _ in rows}):
+        shared, concat = rows[(history, "history")], rows[(history, "history-concat")]
+        lines.append(
+            {
+                "history": history,
+                "parameters: shared / concatenated": (
+                    f"{shared['parameters']:,} / {concat['parameters']:,} "
+                    f"({concat['parameters'] / shared['parameters']:.1f}x)"
+                ),
+                "multiply-adds per decision": (
+                    f"{shared['multiply_adds_per_decision']:,} / "
+                    f"{concat['multiply_adds_per_decision']:,}"
+                ),
+                "one control step (ms)": (
+                    f"{shared['step_inference_ms']:.2f} / {concat['step_inference_ms']:.2f}"
+                ),
+                f"forward + backward, {record['train_windows']:,} windows (ms)": (
+                    f"{shared['train_pass_ms']:.1f} / {concat['train_pass_ms']:.1f}"
+                ),
+            }
+        )
+    columns = list(lines[0]) if lines else []
+    note = (
+        f"\n\nMeasured by `{record['benchmark']}` on one core of {record['cpu']} (torch "
+        f"{record['torch']}; load average {record.get('load_average', 'n/a')} on "
+        f"{record.get('cores', 'n/a')} cores as it started); pairs of {record['pair_dim']} values "
+        f"(edge task, 2d); a control step is {record['step_windows']} windows (16 arenas x 10 "
+        f"robots). The counts are exact; the times are one machine's, and the ratios travel "
+        f"better than the milliseconds."
+    )
+    return markdown_table(lines, columns) + note

@@ -1,6 +1,7 @@
 """The report's generated blocks: the grid's setup, final tables, claims and swarm sizes; each
 supplement's table and claims; an ablation's table and its task's reference controllers."""
 
+import json
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -21,6 +22,7 @@ from swarmcomm.analysis.report import (
     markdown_table,
     measures_table,
     swarm_size_table,
+    weight_sharing_table,
 )
 from swarmcomm.learn import TrainConfig
 from swarmcomm.learn.scripted import scripted_controllers
@@ -57,6 +59,10 @@ def grid_blocks(
     if ctx.spec.claims_at_margin is not None:
         blocks["margins"] = margins_table(ctx, finals)
     blocks.update(measures_blocks(ctx, sweep, runs))
+    if ctx.spec.weight_sharing:
+        record = ctx.options.report.parent / ctx.spec.weight_sharing
+        if record.exists():
+            blocks["weight-sharing"] = weight_sharing_table(json.loads(record.read_text()))
     blocks.update(sizes_blocks(trained, random))
     return blocks
 

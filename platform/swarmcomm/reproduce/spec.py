@@ -34,6 +34,8 @@ class ReportSpec:
         appendices: files beside the report (paths relative to its folder) whose generated
             blocks are rewritten in place: a block lives in the main report unless one of them
             holds its markers.
+        weight_sharing: the archived record of `benchmarks/weight_sharing.py` (a path
+            relative to the report's folder) for block ``weight-sharing``; None: no block.
         template: the report's text before its first generation.
     """
 
@@ -48,6 +50,7 @@ class ReportSpec:
     eval_seed: int = 12345
     ablation_episodes: int = 20
     appendices: tuple[str, ...] = ()
+    weight_sharing: str | None = None
     template: str = "# Reproduction\n"
 
 
@@ -60,6 +63,7 @@ PAPER = ReportSpec(
     panels_at_other_settings=(("edge-obs-long", "edge-obs"), ("link-obs-r020", "link-obs")),
     baselines=((RANDOM_EDGES, "edge-obs", "edges"),),
     appendices=("docs/reproduction/link-task.md", "docs/reproduction/rechecks.md"),
+    weight_sharing="results/reference/benchmarks/weight-sharing.json",
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"
