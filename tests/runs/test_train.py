@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.cli import main
@@ -81,6 +82,9 @@ def test_train_smoke_writes_a_complete_mlflow_run(store, capsys):
         assert tag in run.data.tags
     assert run.data.tags["device"] == describe_device(resolve_device("auto"))
     assert run.data.tags["rollout_device"] == "cpu"
+    # what its floats depend on beyond code and config: the CPU and its kernels' paths
+    assert run.data.tags["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert run.data.tags["kernel_paths"] == "native" and run.data.tags["cpu"]
     artifacts = {a.path for a in client.list_artifacts(run_id)}
     assert {"config.json", "curve.csv", "checkpoints"} <= artifacts
     checkpoints = {a.path for a in client.list_artifacts(run_id, "checkpoints")}
@@ -159,3 +163,12 @@ def test_short_training_on_the_edge_task_beats_a_random_policy():
     returns = [trainer.iterate()["return_mean"] for _ in range(8)]
     baseline = random_policy_return()
     assert np.mean(returns[-2:]) > baseline + 200, (returns, baseline)
+
+
+def test_a_run_records_the_kernel_paths_forced_narrower(monkeypatch):
+    from swarmcomm.learn.devices import cpu_tags
+
+    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")
+    monkeypatch.setenv("NUMBA_CPU_NAME", "generic")
+    monkeypatch.delenv("MKL_ENABLE_INSTRUCTIONS", raising=False)
+    assert cpu_tags()["kernel_paths"] == "ATEN_CPU_CAPABILITY=default, NUMBA_CPU_NAME=generic"

@@ -75,3 +75,33 @@ def to_cpu(value):
     if isinstance(value, list | tuple):
         return type(value)(to_cpu(v) for v in value)
     return value
+
+
+# Environment variables that force the CPU kernels onto narrower instruction paths (what
+# another kind of CPU would take); a run records which were set (`cpu_tags`).
+KERNEL_PATH_VARIABLES = ("ATEN_CPU_CAPABILITY", "MKL_ENABLE_INSTRUCTIONS", "NUMBA_CPU_NAME")
+
+
+def cpu_tags() -> dict[str, str]:
+    """What a run's floats depend on beyond its code and config: the CPU's model, the vector
+    instructions torch's kernels use on it, and any variable set to narrow the kernels' paths
+    ("native" when none is). Training is bit-identical only where these agree."""
+    import os
+    import platform
+
+    import torch
+
+    model = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as info:
+            model = next(
+                line.split(":", 1)[1].strip() for line in info if line.startswith("model name")
+            )
+    except (OSError, StopIteration):
+        pass
+    forced = [f"{name}={os.environ[name]}" for name in KERNEL_PATH_VARIABLES if name in os.environ]
+    return {
+        "cpu": model,
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "kernel_paths": ", ".join(forced) or "native",
+    }

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
-from swarmcomm.learn.devices import describe_device
+from swarmcomm.learn.devices import cpu_tags, describe_device
 from swarmcomm.learn.trainer import planned_backend
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
@@ -170,6 +170,7 @@ def _drive(
                 "device": describe_device(trainer.device),
                 "rollout_device": describe_device(trainer.rollout_device),
                 UPDATE_REASON_TAG: trainer.backend_reason,
+                **cpu_tags(),  # of the sitting that trains it now
             }
         )
         recorder.log_params({UPDATE_PARAM: trainer.backend.name})
