@@ -47,12 +47,14 @@ class Comparison:
     p: float
     p_opposite: float
     bound: float = 0.0  # what the difference must exceed (minus the margin; a threshold)
+    digits: int = 1  # decimals in `text` (more for shares and per-step counts)
 
     def text(self) -> str:
-        bound = f", bound {self.bound:.1f}" if self.bound else ""
+        d = self.digits
+        bound = f", bound {self.bound:.{d}f}" if self.bound else ""
         return (
-            f"{self.label}: diff {self.difference:.1f} [{self.ci_low:.1f}, {self.ci_high:.1f}]"
-            f"{bound}, p {_p(self.p)}"
+            f"{self.label}: diff {self.difference:.{d}f} [{self.ci_low:.{d}f}, "
+            f"{self.ci_high:.{d}f}]{bound}, p {_p(self.p)}"
         )
 
 
@@ -149,8 +151,10 @@ def _claim(panel, statement, test, comparisons: list[Comparison | None], note=""
     )  # fmt: skip
 
 
-def _better(a, b, label: str) -> Comparison | None:
-    return welch(a, b, 0.0, label) if len(a) > 1 and len(b) > 1 else None
+def _better(a, b, label: str, digits: int = 1) -> Comparison | None:
+    if len(a) < 2 or len(b) < 2:
+        return None
+    return replace(welch(a, b, 0.0, label), digits=digits)
 
 
 def _not_worse(a, b, label: str, margin: float) -> Comparison | None:
@@ -196,7 +200,7 @@ def edge_obs_claims(
     if edges is not None:
         baseline = np.asarray(random_edges if random_edges is not None else [], dtype=float)
         comparisons = [
-            _better(_values(edges, part, v), baseline, f"{v} vs random")
+            _better(_values(edges, part, v), baseline, f"{v} vs random", digits=2)
             for v in ("2d", "1d", "d", "b", "sensor")
         ]
         test = "each protocol's edges per step above uniformly random wheel commands'"
@@ -221,7 +225,7 @@ def link_claims(returns: pd.DataFrame, linked: pd.DataFrame | None, part: str) -
             shares = _values(linked, part, v)
             # "linked less than half the time": LINKED_SHARE - share > 0
             comparisons.append(
-                welch(LINKED_SHARE - shares, 0.0, 0.0, f"{v}: 0.5 - linked")
+                replace(welch(LINKED_SHARE - shares, 0.0, 0.0, f"{v}: 0.5 - linked"), digits=3)
                 if len(shares) > 1
                 else None
             )

@@ -56,7 +56,8 @@ def variant_color(variant: str) -> str:
     return PALETTE[int.from_bytes(digest[:4], "big") % len(PALETTE)]
 
 
-X_LABELS = {"iteration": "iteration", "env_steps": "environment steps"}
+X_LABELS = {"iteration": "iteration", "env_steps": "environment steps (millions)"}
+X_SCALES = {"env_steps": 1e-6}  # plotted in millions
 BAND_ALPHA = 0.25
 
 
@@ -80,6 +81,7 @@ def curve_figure(
     for variant, group in curves.groupby("variant", sort=False):
         color = colors[variant]
         group = group.sort_values(x)
+        group = group.assign(**{x: group[x] * X_SCALES.get(x, 1.0)})
         seeds = int(group["seeds"].max())
         upper, lower = group["mean"] + group["std"], group["mean"] - group["std"]
         figure.add_trace(
@@ -136,14 +138,15 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
         for variant, group in panel.groupby("variant", sort=False):
             group = group.sort_values(x)
             color = colors[variant]
+            xs = group[x] * X_SCALES.get(x, 1.0)
             ax.plot(
-                group[x],
+                xs,
                 group["mean"],
                 color=color,
                 label=f"{variant} (n={int(group['seeds'].max())})",
             )
             ax.fill_between(
-                group[x],
+                xs,
                 group["mean"] - group["std"],
                 group["mean"] + group["std"],
                 color=color,
@@ -151,7 +154,7 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
                 linewidth=0,
             )
             for edge in (group["mean"] - group["std"], group["mean"] + group["std"]):
-                ax.plot(group[x], edge, color=color, alpha=0.5, linewidth=0.5)
+                ax.plot(xs, edge, color=color, alpha=0.5, linewidth=0.5)
         ax.set_title(PANEL_TITLES.get(part, part), fontsize=10)
         ax.set_xlabel(X_LABELS.get(x, x.replace("_", " ")))
         ax.set_ylabel("average return")

@@ -44,7 +44,12 @@ def learning_curves(
         .agg(mean="mean", std=lambda v: v.std(ddof=1) if len(v) > 1 else 0.0, seeds="count")
         .reset_index()
     )
-    return curves
+    # the variants in the runs' order (the sweep's, as its tables list them), not by name
+    listed = dict.fromkeys(zip(runs.part, runs.variant, strict=True))
+    order = {key: i for i, key in enumerate(listed)}
+    rank = [order.get(key, len(order)) for key in zip(curves.part, curves.variant, strict=True)]
+    ranked = curves.assign(_rank=rank).sort_values(["_rank", x], kind="stable")
+    return ranked.drop(columns="_rank").reset_index(drop=True)
 
 
 def _per_run(runs: pd.DataFrame, histories: pd.DataFrame, metric: str) -> pd.DataFrame:

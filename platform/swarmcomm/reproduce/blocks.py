@@ -79,9 +79,9 @@ def measures_blocks(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> dict[str,
     """Per panel, block ``measures-PART``: every finished run's final policy on fresh placements
     with the training swarm size (success, spread, coverage) against random commands."""
     blocks = {}
-    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    finished = runs.dropna(subset=["run_id"])
     for part in sweep.parts:
-        cells = finished[finished.part == part]
+        cells = finished[finished.part == part].drop_duplicates("key")  # a cell in two parts too
         if cells.empty:
             continue
         config = next(cell.config for cell in sweep.cells if cell.sweep == part)
@@ -155,7 +155,8 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
         lines = [
             f"Sweep `{sweep.name}` ({sweep.description}): {config.iterations} iterations x "
             f"{config.episodes_per_iter} episodes, finished runs: "
-            f"{runs.run_id.notna().sum()} of {len(unique_cells(sweep))}.",
+            f"{runs.run_id.notna().sum()} of {len(unique_cells(sweep))}, trained by commit "
+            f"{commits_text(runs)}.",
             "",
         ]
         if sweep.baseline:
@@ -276,14 +277,13 @@ def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
     options = ctx.options
     finished = runs[runs.status == "FINISHED"].drop_duplicates("key")
     compute = training_seconds(ctx.client, list(finished["run_id"]))
-    commits = finished["git_commit"].fillna("unknown").value_counts()
-    trained_by = ", ".join(f"`{commit[:12]}` ({n} runs)" for commit, n in commits.items())
+    trained_by = commits_text(finished)
     return "\n".join(
         [
             *budget_lines(sweep),
             f"- seeds per variant: {options.seeds}; finished runs: "
             f"{len(finished)} of {len(unique_cells(sweep))}",
-            f"- trained by commit {trained_by or 'none yet'}",
+            f"- trained by commit {trained_by}",
             f"- training time summed over runs (their iterations' collection and update): "
             f"{duration(compute)}, {duration(compute / max(len(finished), 1))} per run",
             f"- final value of a run: its mean return over the last 10 iterations; evaluations: "
@@ -292,6 +292,13 @@ def setup_text(ctx: Context, sweep: Sweep, runs: pd.DataFrame) -> str:
             f"- written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
         ]
     )
+
+
+def commits_text(runs: pd.DataFrame) -> str:
+    """ "`e389e3066250` (40 runs), ...": the commits that trained the finished runs, most first."""
+    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    commits = finished["git_commit"].fillna("unknown").value_counts()
+    return ", ".join(f"`{commit[:12]}` ({n} runs)" for commit, n in commits.items()) or "none"
 
 
 def budget_lines(sweep: Sweep) -> list[str]:
