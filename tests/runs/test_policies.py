@@ -34,7 +34,10 @@ def test_a_run_exported_as_a_policy_file_evaluates_and_renders(tmp_path, monkeyp
     args = ["evaluate", "--checkpoint", str(out), "--agents", "5,20", "--episodes", "2"]
     assert main(args) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[0].split() == ["agents", "return_mean", "return_std", "linked", "link_quality"]
+    assert lines[0].split() == [
+        *("agents", "return_mean", "return_std", "linked", "link_quality"),
+        *("success", "spread", "coverage"),  # the task is fulfilled; how spread out; covered
+    ]
     assert [line.split()[0] for line in lines[1:]] == ["5", "20"]
 
     gif = tmp_path / "demo.gif"
