@@ -34,6 +34,7 @@ class EnvConfig:
     radius: float = 0.2  # communication radius; the link task needs 0.1875 <= r < 0.25
     n_distance: int = 4
     n_bearing: int = 8
+    max_neighbours: int = 32  # rows of the neighbour-set protocols
     episode_steps: int = 500
     control_dt: float = 0.1
     substeps: int = 5
@@ -58,7 +59,7 @@ class EnvConfig:
             )
 
     def histogram_config(self) -> HistogramConfig:
-        return HistogramConfig(self.radius, self.n_distance, self.n_bearing)
+        return HistogramConfig(self.radius, self.n_distance, self.n_bearing, self.max_neighbours)
 
 
 class SwarmEnv:

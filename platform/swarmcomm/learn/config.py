@@ -14,7 +14,12 @@ if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on firs
 
 CRITICS = ("local", "central")
 UPDATE_BACKENDS = ("auto", "autograd", "fast")
-KEYED_FROM_DEFAULT = {"network": "history", "network_options": {}, "update_backend": "auto"}
+KEYED_FROM_DEFAULT = {
+    "network": "history",
+    "network_options": {},
+    "update_backend": "auto",
+    "max_neighbours": 32,
+}
 """Fields added after run keys were first recorded: a run key leaves each out at this default
 value, so every cell recorded before keeps its key (`swarmcomm.runs.registry.run_key`)."""
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
@@ -60,6 +65,8 @@ class TrainConfig:
     """distance bins of the neighbour histograms, over [0, radius]"""
     n_bearing: int = 8
     """bearing bins of the neighbour histograms, over [-pi, pi)"""
+    max_neighbours: int = 32
+    """rows of the neighbour-set protocols: the nearest this many neighbours within the radius"""
     episode_steps: int = 500
     """control steps of 0.1 s per episode"""
     substeps: int = 5
@@ -192,6 +199,7 @@ class TrainConfig:
             radius=self.radius,
             n_distance=self.n_distance,
             n_bearing=self.n_bearing,
+            max_neighbours=self.max_neighbours,
             episode_steps=self.episode_steps,
             substeps=self.substeps,
         )

@@ -19,6 +19,7 @@ from swarmcomm.protocols.registry import (
     PROTOCOLS,
     HistogramConfig,
     Protocol,
+    SetLayout,
     available_protocols,
     get_protocol,
     protocol,
@@ -42,6 +43,7 @@ BUILTIN = (
     "shortest_path",  # 2dsp
     "shortest_path_count",  # 2dsp-count
     "shortest_path_nopath",  # 2dsp-nopath
+    "neighbour_sets",  # set, set-sp: the follow-up's mean-embedding inputs
 )
 for _module in BUILTIN:
     importlib.import_module(f"swarmcomm.protocols.{_module}")
@@ -50,6 +52,7 @@ __all__ = [
     "PROTOCOLS",
     "HistogramConfig",
     "Protocol",
+    "SetLayout",
     "available_protocols",
     "bearing_bin",
     "distance_bin",

@@ -25,16 +25,18 @@ from swarmcomm.sim.scene import Scene
 
 @dataclass(frozen=True)
 class HistogramConfig:
-    """Communication radius (m) and histogram resolution shared by all protocols."""
+    """Communication radius (m), histogram resolution and the neighbour sets' rows, shared by
+    all protocols."""
 
     radius: float = 0.2
     n_distance: int = 4
     n_bearing: int = 8
+    max_neighbours: int = 32
 
     def __post_init__(self) -> None:
         if not self.radius > 0:
             raise ValueError(f"radius must be > 0 (metres), got {self.radius}")
-        for name in ("n_distance", "n_bearing"):
+        for name in ("n_distance", "n_bearing", "max_neighbours"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
 
@@ -44,6 +46,21 @@ class HistogramConfig:
 
 
 FeatureFn = Callable[[Scene, HistogramConfig], np.ndarray]
+
+
+@dataclass(frozen=True)
+class SetLayout:
+    """How a neighbour-set protocol lays out its features: ``own`` values of the robot itself,
+    then ``rows`` rows of ``row_dim`` values, one per neighbour (nearest first, zeros past the
+    last), then ``rows`` mask values (1 for a neighbour, 0 for padding)."""
+
+    own: int
+    rows: int
+    row_dim: int
+
+    @property
+    def size(self) -> int:
+        return self.own + self.rows * (self.row_dim + 1)
 
 
 @dataclass(frozen=True)
@@ -58,6 +75,8 @@ class Protocol:
         features: ``(scene, config) -> [n_envs * n_agents, size]``, robot-major rows.
         points: how many points of interest it reads (0: none); only a task with exactly
             that many points can use it.
+        layout: for a neighbour-set protocol, its `SetLayout` for a config (what a set network
+            reads); None for a fixed vector (a histogram), which any network reads whole.
     """
 
     name: str
@@ -65,6 +84,11 @@ class Protocol:
     size: Callable[[HistogramConfig], int]
     features: FeatureFn
     points: int = 0
+    layout: Callable[[HistogramConfig], SetLayout] | None = None
+
+    @property
+    def is_set(self) -> bool:
+        return self.layout is not None
 
     @property
     def needs_points(self) -> bool:
@@ -84,12 +108,21 @@ def register_protocol(protocol: Protocol) -> Protocol:
 
 
 def protocol(
-    name: str, description: str, size: Callable[[HistogramConfig], int], points: int = 0
+    name: str,
+    description: str,
+    size: Callable[[HistogramConfig], int] | None = None,
+    points: int = 0,
+    layout: Callable[[HistogramConfig], SetLayout] | None = None,
 ) -> Callable[[FeatureFn], FeatureFn]:
-    """Decorator: register the decorated feature function as protocol ``name``."""
+    """Decorator: register the decorated feature function as protocol ``name``; a neighbour-set
+    protocol gives its ``layout`` (its size is the layout's)."""
+    if size is None:
+        if layout is None:
+            raise ValueError(f"protocol {name!r}: give its size or its layout")
+        size = lambda config: layout(config).size  # noqa: E731
 
     def register(features: FeatureFn) -> FeatureFn:
-        register_protocol(Protocol(name, description, size, features, points))
+        register_protocol(Protocol(name, description, size, features, points, layout))
         return features
 
     return register
