@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from swarmcomm.host_memory import keep_large_blocks
-from swarmcomm.protocols import HistogramConfig, Protocol, get_protocol
+from swarmcomm.protocols import HistogramConfig, Protocol, SetLayout, get_protocol
 from swarmcomm.protocols.scene_features import encode_path_length, shortest_paths
 from swarmcomm.sim import COLIAS, SwarmWorld, random_placement
 from swarmcomm.sim.scene import Scene
@@ -128,6 +128,17 @@ class SwarmEnv:
     def observation_shape(self) -> tuple[int, int]:
         """Per-robot observation shape ``(history, act_dim + obs_dim)``."""
         return (self.config.history, self.pair_dim)
+
+    @property
+    def neighbour_rows(self) -> SetLayout | None:
+        """Where a neighbour-set protocol's rows lie in a pair: its `SetLayout` with the
+        previous action and the IR readings counted as own features; None for a protocol of
+        fixed features."""
+        if self.protocol.layout is None:
+            return None
+        layout = self.protocol.layout(self.histograms)
+        own = ACT_DIM + self.spec.n_beams + layout.own
+        return SetLayout(own, layout.rows, layout.row_dim)
 
     @property
     def state_dim(self) -> int:

@@ -7,7 +7,7 @@ from functools import cache
 from typing import TYPE_CHECKING
 
 from swarmcomm.learn.devices import check_device_name
-from swarmcomm.learn.models.registry import get_network
+from swarmcomm.learn.models.registry import check_fit, get_network
 
 if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on first use
     from swarmcomm.env import EnvConfig
@@ -173,6 +173,7 @@ class TrainConfig:
         if not isinstance(self.network_options, dict):
             raise ValueError(f"network_options must be a table, got {self.network_options!r}")
         get_network(self.network).resolve(self.network_options)  # names and types checked
+        check_fit(self.network, self.protocol)  # a set network needs a neighbour-set protocol
         if self.critic not in CRITICS:
             raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {self.critic!r}")
         for name in ("obs_norm", "skip_unrewarded"):

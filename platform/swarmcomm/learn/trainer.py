@@ -358,7 +358,7 @@ def build_networks(config: TrainConfig, env: SwarmEnv) -> tuple[HistoryPolicy, S
     """The run's policy and value networks for ``env``'s shapes, initialized from torch's
     global generator (the trainer seeds it first)."""
     history, pair_dim = env.observation_shape
-    sizes = config.network_args()
+    sizes = {**config.network_args(), "neighbours": env.neighbour_rows}
     policy = HistoryPolicy(
         history, pair_dim, env.act_dim, init_log_std=config.init_log_std, **sizes
     )
@@ -383,8 +383,9 @@ def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:
     config = TrainConfig.from_dict(state["config"])
     env = SwarmEnv(config.env_config(n_envs=1))
     history, pair_dim = env.observation_shape
+    sizes = {**config.network_args(), "neighbours": env.neighbour_rows}
     policy = HistoryPolicy(
-        history, pair_dim, env.act_dim, init_log_std=config.init_log_std, **config.network_args()
+        history, pair_dim, env.act_dim, init_log_std=config.init_log_std, **sizes
     )
     policy.load_state_dict(state["policy"])
     return config, policy

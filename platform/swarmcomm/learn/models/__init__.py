@@ -1,9 +1,10 @@
 """The learner's networks: plain `torch.nn.Module`s, registered by name.
 
 `registry` names the networks (the paper's `HistoryNet` and its variants, those of plugins);
-`history` holds the paper's network; `policy` the Gaussian policy over a network's outputs;
-`value` the value networks. Importing this package does not import torch: the registry's
-built-in entries load their modules when a network is built.
+`history` holds the paper's network; `mean_embedding` the follow-up's set networks; `policy`
+the Gaussian policy over a network's outputs; `value` the value networks. Importing this
+package does not import torch: the registry's built-in entries load their modules when a
+network is built.
 """
 
 from swarmcomm.learn.models.registry import (
@@ -13,6 +14,7 @@ from swarmcomm.learn.models.registry import (
     NetworkOption,
     NetworkShape,
     build_network,
+    check_fit,
     get_network,
     register_network,
 )
@@ -24,6 +26,7 @@ __all__ = [
     "NetworkOption",
     "NetworkShape",
     "build_network",
+    "check_fit",
     "get_network",
     "register_network",
 ]

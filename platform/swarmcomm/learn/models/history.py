@@ -31,7 +31,47 @@ def hidden_layer(inputs: int, units: int, activation: Activation, layer_norm: bo
     return [nn.Linear(inputs, units), *norm, activation()]
 
 
-class HistoryNet(nn.Module):
+class PairwiseWindowNet(nn.Module):
+    """A history network that maps each pair of the window alone, with the same weights
+    (``encode``: ``[..., D] -> [..., E]``), and the window's ``history`` encodings concatenated
+    with ``head`` (``[..., H * E] -> [..., out_dim]``). Its forward pass, its pass over whole
+    trajectories (each pair encoded once) and the collection's `IncrementalActor` follow from
+    those two. Subclasses set ``history``, ``pair_dim`` and ``head`` and define ``encode``.
+    """
+
+    history: int
+    pair_dim: int
+    head: nn.Module
+
+    def encode(self, pairs: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward(self, histories: torch.Tensor) -> torch.Tensor:
+        embedded = self.encode(histories)  # [..., H, E]
+        return self.head(embedded.flatten(start_dim=-2))
+
+    def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
+        """The same outputs for every step of whole trajectories, encoding each pair once.
+
+        A pair enters ``history`` consecutive windows, so encoding the ``T`` pairs of a
+        trajectory once (instead of ``T x history`` window entries) divides the cost of the
+        shared layers by ``history``. Without autograd the steps go through in pieces of about
+        `PIECE_SAMPLES` samples, whose intermediate arrays stay in the CPU's caches; the
+        stacks act row by row, so each output is computed as in one piece.
+
+        Args:
+            pairs: ``[T, B, D]``, the newest pair of every step's window, from episode start.
+        Returns:
+            ``[T, B, out_dim]``, equal to ``forward`` on the zero-padded windows.
+        """
+        starts, piece = trajectory_pieces(pairs)
+        embedded = join_pieces([self.encode(pairs[t : t + piece]) for t in starts])  # [T, B, E]
+        padding = self.encode(pairs.new_zeros(self.pair_dim))
+        windows = window_pieces(embedded, padding, self.history, starts, piece)
+        return join_pieces([self.head(w) for w in windows])
+
+
+class HistoryNet(PairwiseWindowNet):
     """Weight-shared pair encoder + concatenation + head: ``[..., H, D] -> [..., out_dim]``.
 
     ``pair_encoder`` and ``head`` are `nn.Sequential` stacks acting on the last dimension, row
@@ -89,30 +129,6 @@ class HistoryNet(nn.Module):
         """The shared pair layers ``[..., D] -> [..., E]`` (after the input standardization)."""
         return self.pair_encoder(self.standardize(pairs))
 
-    def forward(self, histories: torch.Tensor) -> torch.Tensor:
-        embedded = self.encode(histories)  # [..., H, E]
-        return self.head(embedded.flatten(start_dim=-2))
-
-    def forward_trajectories(self, pairs: torch.Tensor) -> torch.Tensor:
-        """The same outputs for every step of whole trajectories, encoding each pair once.
-
-        A pair enters ``history`` consecutive windows, so encoding the ``T`` pairs of a
-        trajectory once (instead of ``T x history`` window entries) divides the cost of the
-        shared layers by ``history``. Without autograd the steps go through in pieces of about
-        `PIECE_SAMPLES` samples, whose intermediate arrays stay in the CPU's caches; the
-        stacks act row by row, so each output is computed as in one piece.
-
-        Args:
-            pairs: ``[T, B, D]``, the newest pair of every step's window, from episode start.
-        Returns:
-            ``[T, B, out_dim]``, equal to ``forward`` on the zero-padded windows.
-        """
-        starts, piece = trajectory_pieces(pairs)
-        embedded = join_pieces([self.encode(pairs[t : t + piece]) for t in starts])  # [T, B, E]
-        padding = self.encode(pairs.new_zeros(self.pair_dim))
-        windows = window_pieces(embedded, padding, self.history, starts, piece)
-        return join_pieces([self.head(w) for w in windows])
-
 
 def trajectory_pieces(pairs: torch.Tensor) -> tuple[range, int]:
     """The first steps of the pieces a forward pass over ``pairs`` ``[T, B, ...]`` goes
@@ -165,7 +181,7 @@ class IncrementalActor:
 
     def __init__(
         self,
-        net: HistoryNet,
+        net: PairwiseWindowNet,
         encode: Callable[[torch.Tensor], torch.Tensor] | None = None,
         head: Callable[[torch.Tensor], torch.Tensor] | None = None,
     ) -> None:

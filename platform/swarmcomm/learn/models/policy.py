@@ -3,15 +3,21 @@
 import torch
 from torch import nn
 
-from swarmcomm.learn.models.registry import DEFAULT_NETWORK, NetworkShape, build_network
+from swarmcomm.learn.models.registry import (
+    DEFAULT_NETWORK,
+    NetworkShape,
+    build_network,
+)
+from swarmcomm.protocols.registry import SetLayout
 
 
 class HistoryPolicy(nn.Module):
     """Gaussian policy over the wheel commands with a state-independent log-std.
 
     ``net`` is the registered network ``network`` (`swarmcomm.learn.models`), built for
-    ``history`` pairs of ``pair_dim`` values and ``act_dim`` outputs, the action means. One
-    parameter set serves every robot.
+    ``history`` pairs of ``pair_dim`` values and ``act_dim`` outputs, the action means (and,
+    for a neighbour-set protocol, where its rows lie in a pair: ``neighbours``). One parameter
+    set serves every robot.
     """
 
     def __init__(
@@ -25,9 +31,11 @@ class HistoryPolicy(nn.Module):
         init_log_std: float = -0.5,
         network: str = DEFAULT_NETWORK,
         network_options: dict | None = None,
+        neighbours: SetLayout | None = None,
     ) -> None:
         super().__init__()
-        shape = NetworkShape(history, pair_dim, act_dim, pair_hidden, pair_embedding, head_hidden)
+        sizes = (pair_hidden, pair_embedding, head_hidden)
+        shape = NetworkShape(history, pair_dim, act_dim, *sizes, neighbours)
         self.history = history
         self.net = build_network(network, shape, network_options)
         with torch.no_grad():  # small initial means, as is usual for policy-gradient methods

@@ -36,13 +36,18 @@ from swarmcomm.plugins import Registry
 if TYPE_CHECKING:
     from torch import nn
 
+    from swarmcomm.protocols.registry import SetLayout  # (importing it loads the simulator)
+
 DEFAULT_NETWORK = "history"
+VECTOR, SET = "vector", "set"  # what a network reads of a pair
 
 
 @dataclass(frozen=True)
 class NetworkShape:
     """What a network is built for: the window's ``history`` pairs of ``pair_dim`` values,
-    ``out_dim`` outputs, and the run's layer sizes (`swarmcomm.learn.TrainConfig`)."""
+    ``out_dim`` outputs, the run's layer sizes (`swarmcomm.learn.TrainConfig`) and, for a
+    neighbour-set protocol, where its rows lie in a pair (a `SetLayout` whose ``own`` counts
+    the previous action and IR readings too; None for a fixed vector)."""
 
     history: int
     pair_dim: int
@@ -50,6 +55,7 @@ class NetworkShape:
     pair_hidden: int = 128
     pair_embedding: int = 16
     head_hidden: int = 64
+    neighbours: "SetLayout | None" = None
 
     def sizes(self) -> dict[str, int]:
         """The fields as keyword arguments of `HistoryNet`."""
@@ -98,6 +104,7 @@ class Network:
     description: str
     builder: Builder | str
     options: tuple[NetworkOption, ...] = ()
+    inputs: str = VECTOR  # VECTOR: reads a pair whole, any protocol; SET: neighbour rows
 
     def resolve(self, given: dict[str, object]) -> dict[str, OptionValue]:
         """Every option's value: ``given`` (checked: known names, the defaults' types) over the
@@ -115,6 +122,8 @@ class Network:
         }
 
     def build(self, shape: NetworkShape, options: dict[str, object] | None = None) -> "nn.Module":
+        if self.inputs == SET and shape.neighbours is None:
+            raise ValueError(f"network {self.name!r} reads neighbour sets: {fitting(self.name)}")
         builder = self.builder
         if isinstance(builder, str):
             module, _, function = builder.partition(":")
@@ -130,15 +139,44 @@ NETWORKS: Registry[Network] = Registry("network", "swarmcomm.networks", _as_netw
 
 
 def register_network(
-    name: str, description: str, options: tuple[NetworkOption, ...] = ()
+    name: str,
+    description: str,
+    options: tuple[NetworkOption, ...] = (),
+    inputs: str = VECTOR,
 ) -> Callable[[Builder], Builder]:
-    """Decorator: register ``builder`` as the network ``name``, taking ``options``."""
+    """Decorator: register ``builder`` as the network ``name``, taking ``options``; a network
+    with ``inputs = SET`` reads the neighbour rows of a set protocol (`SetLayout`)."""
+    if inputs not in (VECTOR, SET):
+        raise ValueError(f"network {name!r}: inputs must be {VECTOR!r} or {SET!r}, got {inputs!r}")
 
     def register(builder: Builder) -> Builder:
-        NETWORKS.register(name, Network(name, description, builder, tuple(options)))
+        NETWORKS.register(name, Network(name, description, builder, tuple(options), inputs))
         return builder
 
     return register
+
+
+def fitting(network: str) -> str:
+    """One line: the protocols a set network fits (every protocol fits a vector network)."""
+    from swarmcomm.protocols import available_protocols
+
+    sets = [name for name, protocol in available_protocols().items() if protocol.is_set]
+    return f"it fits the neighbour-set protocols ({', '.join(sets)}), not a histogram's vector"
+
+
+def check_fit(network: str, protocol: str) -> None:
+    """ValueError in one line when ``network`` cannot read ``protocol``'s observations (a set
+    network on a histogram protocol), listing the protocols it fits. A vector network fits
+    every protocol, so only a set network's check looks the protocol up (which loads the
+    simulator's modules)."""
+    if get_network(network).inputs != SET:
+        return
+    from swarmcomm.protocols import get_protocol
+
+    if not get_protocol(protocol).is_set:
+        raise ValueError(
+            f"network {network!r} cannot read protocol {protocol!r}: {fitting(network)}"
+        )
 
 
 def get_network(name: str) -> Network:
@@ -153,6 +191,7 @@ def build_network(
 
 
 _BUILTIN = "swarmcomm.learn.models.builtin"
+_MEAN_EMBEDDING = "swarmcomm.learn.models.mean_embedding"
 for _network in (
     Network(
         DEFAULT_NETWORK,
@@ -169,6 +208,30 @@ for _network in (
         "history-concat",
         "the paper's widths on the concatenated window: no weight sharing between its pairs",
         f"{_BUILTIN}:concatenated",
+    ),
+    Network(
+        "me-nn",
+        "mean embedding of the neighbour rows through a learned feature map (JMLR 2019)",
+        f"{_MEAN_EMBEDDING}:me_nn",
+        (NetworkOption("hidden", 64, "units of each of the feature map's two ReLU layers"),),
+        SET,
+    ),
+    Network(
+        "me-rbf",
+        "mean embedding of the neighbour rows through fixed RBFs over distance and bearing",
+        f"{_MEAN_EMBEDDING}:me_rbf",
+        (
+            NetworkOption("distance_centres", 5, "RBF centres over [0, radius]"),
+            NetworkOption("bearing_centres", 8, "RBF centres around the robot"),
+        ),
+        SET,
+    ),
+    Network(
+        "concat-k",
+        "the k nearest neighbours' rows concatenated, zero-padded (the follow-up's baseline)",
+        f"{_MEAN_EMBEDDING}:concat_k",
+        (NetworkOption("k", 6, "neighbours read, nearest first"),),
+        SET,
     ),
 ):
     NETWORKS.register(_network.name, _network)

@@ -4,7 +4,12 @@ import torch
 from torch import nn
 
 from swarmcomm.learn.models.policy import trajectory_outputs
-from swarmcomm.learn.models.registry import DEFAULT_NETWORK, NetworkShape, build_network
+from swarmcomm.learn.models.registry import (
+    DEFAULT_NETWORK,
+    NetworkShape,
+    build_network,
+)
+from swarmcomm.protocols.registry import SetLayout
 
 
 class StandardizedValue(nn.Module):
@@ -64,9 +69,11 @@ class ValueNet(StandardizedValue):
         head_hidden: int = 64,
         network: str = DEFAULT_NETWORK,
         network_options: dict | None = None,
+        neighbours: SetLayout | None = None,
     ) -> None:
         super().__init__()
-        shape = NetworkShape(history, pair_dim, 1, pair_hidden, pair_embedding, head_hidden)
+        sizes = (pair_hidden, pair_embedding, head_hidden)
+        shape = NetworkShape(history, pair_dim, 1, *sizes, neighbours)
         self.history = history
         self.net = build_network(network, shape, network_options)
 

@@ -15,7 +15,7 @@ from typing import Protocol
 import torch
 from torch import nn
 
-from swarmcomm.learn.models.history import HistoryNet, IncrementalActor
+from swarmcomm.learn.models.history import IncrementalActor, PairwiseWindowNet
 from swarmcomm.learn.models.policy import log_prob
 from swarmcomm.learn.models.value import StandardizedValue
 
@@ -90,7 +90,7 @@ class AutogradBackend:
 
     def actor(self, policy: nn.Module) -> Actor:
         net = getattr(policy, "net", None)
-        if isinstance(net, HistoryNet):
+        if isinstance(net, PairwiseWindowNet):  # older pairs' encodings kept, step to step
             return IncrementalActor(net)
         return _WindowActor(policy)
 
