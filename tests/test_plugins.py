@@ -20,7 +20,7 @@ from swarmcomm.runs.tracking import load_checkpoint, open_store
 from swarmcomm.sim.scene import Scene
 from swarmcomm.tasks import TASKS, Metric, TaskBase, register_task
 
-EXAMPLE = Path(__file__).parent / "plugins" / "swarmcomm-rendezvous"
+EXAMPLE = Path(__file__).parent / "plugins" / "swarmcomm-gather"
 
 
 def test_the_installed_entry_points_are_read_once_per_process(monkeypatch):
@@ -63,12 +63,12 @@ def platform(env: dict[str, str], *args: str, cwd: Path) -> subprocess.Completed
 def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_env, tmp_path):
     listing = platform(plugin_env, "list", cwd=tmp_path)
     assert listing.returncode == 0, listing.stderr
-    assert "rendezvous" in listing.stdout and "nearest" in listing.stdout
+    assert "gather" in listing.stdout and "nearest" in listing.stdout
     assert "metric mean_distance" in listing.stdout
     assert "window-mlp" in listing.stdout
 
     uri = f"sqlite:///{tmp_path / 'store.db'}"
-    sweep_file = str(EXAMPLE / "rendezvous.toml")
+    sweep_file = str(EXAMPLE / "gather.toml")
     swept = platform(
         plugin_env, "sweep", sweep_file, "--workers", "2", "--tracking-uri", uri, cwd=tmp_path
     )
@@ -94,12 +94,12 @@ def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_e
     )
     assert "'mean_distance'" in curves.stdout and curves.stdout.strip().endswith("True"), curves
 
-    gif = tmp_path / "rendezvous.gif"
+    gif = tmp_path / "gather.gif"
     demo = platform(
         plugin_env,
         "demo",
         "--task",
-        "rendezvous",
+        "gather",
         "--steps",
         "5",
         "--every",
@@ -150,7 +150,7 @@ def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path
 def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_path):
     """The example plugin's network module, named by an experiment file's ``imports``, with its
     own option: the sweep trains it in a fresh worker, and ``auto`` picks autograd for it."""
-    shutil.copy(EXAMPLE / "swarmcomm_rendezvous" / "window_mlp.py", tmp_path / "window_mlp.py")
+    shutil.copy(EXAMPLE / "swarmcomm_gather" / "window_mlp.py", tmp_path / "window_mlp.py")
     (tmp_path / "mlp.toml").write_text(
         'imports = ["window_mlp"]\nbudget = "smoke"\nseeds = 1\n[grid]\nnetwork = ["window-mlp"]\n'
         "[overrides]\nnetwork_options = { hidden = 16 }\n"

@@ -211,6 +211,8 @@ class SwarmEnv:
         self.world.step(actions)
         observation = self._observe()
         reward, metrics = self.task.reward(self.scene, self.config.radius)
+        if self.task.action_cost:  # what the task charges for the commands applied
+            reward = reward - self.task.action_cost * np.mean(actions**2, axis=(1, 2))
         self._push(actions, observation)
         self._steps += 1
         self._returns += reward

@@ -62,3 +62,12 @@ def test_the_link_task_is_fulfilled_exactly_when_its_points_are_linked(rng):
     linked = link_reward(positions, points, 0.24) > 0
     assert 10 < linked.sum() < 90
     assert list(task.fulfilled(scene, 0.24)) == list(linked)
+
+
+def test_rendezvous_is_fulfilled_when_every_pair_is_in_range():
+    task = get_task("rendezvous")
+    cluster = np.array([[0.5, 0.5], [0.55, 0.5], [0.5, 0.58], [0.45, 0.45]])
+    apart = np.vstack([cluster[:3], [[0.9, 0.1]]])
+    scenes = np.stack([cluster, apart])
+    scene = Scene.from_poses(scenes, np.zeros((2, 4)), cutoff=0.2)
+    assert list(task.fulfilled(scene, 0.2)) == [True, False]

@@ -103,3 +103,34 @@ def test_edge_reward_boundaries_exact_in_floating_point(distance, reward):
     positions = np.array([[0.0, 0.0], [distance, 0.0]])
     assert np.hypot(*(positions[1] - positions[0])) == distance
     assert edge_reward(positions) == reward
+
+
+def test_the_rendezvous_reward_by_brute_force(rng):
+    from swarmcomm.tasks import rendezvous_reward
+
+    positions, radius = rng.uniform(0, 1, size=(4, 6, 2)), 0.3
+    expected = [
+        -np.mean(
+            [
+                min(np.linalg.norm(p[i] - p[j]), radius) / radius
+                for i in range(6)
+                for j in range(i + 1, 6)
+            ]
+        )
+        for p in positions
+    ]
+    assert np.allclose(rendezvous_reward(positions, radius), expected)
+
+
+def test_the_environment_charges_a_tasks_action_cost():
+    """Rendezvous costs 0.001 per squared wheel command: the same placements with full and
+    zero commands differ in reward by exactly that on the first step (the pose still moves,
+    so compare the charge against the task's own reward of the step's scene)."""
+    from swarmcomm.env import make_env
+
+    env = make_env("rendezvous", "set", history=2, n_envs=2, n_agents=5, episode_steps=10)
+    env.reset()
+    actions = np.full((2, 5, 2), 0.5, dtype=np.float32)
+    _, reward, _, _ = env.step(actions)
+    scene_reward, _ = env.task.reward(env.scene, env.config.radius)
+    assert np.allclose(reward, scene_reward - 0.001 * 0.25, atol=1e-6)

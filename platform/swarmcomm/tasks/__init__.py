@@ -1,5 +1,6 @@
-"""Tasks: edge (graph building) and link (communication link), each a module of its own,
-registered by name (`swarmcomm.tasks.registry`); plugins add more through entry points."""
+"""Tasks: edge (graph building), link (communication link) and the follow-up's rendezvous,
+each a module of its own, registered by name (`swarmcomm.tasks.registry`); plugins add more
+through entry points."""
 
 from swarmcomm.tasks.edge import EdgeTask, edge_counts_from_pairs, edge_reward  # noqa: E402, I001
 from swarmcomm.tasks.link import (  # noqa: E402
@@ -9,6 +10,7 @@ from swarmcomm.tasks.link import (  # noqa: E402
     place_link_points,
     shortest_link,
 )
+from swarmcomm.tasks.rendezvous import RendezvousTask, rendezvous_reward  # noqa: E402
 from swarmcomm.tasks.registry import (
     TASKS,
     Canvas,
@@ -40,5 +42,7 @@ __all__ = [
     "metric_names",
     "place_link_points",
     "register_task",
+    "RendezvousTask",
+    "rendezvous_reward",
     "shortest_link",
 ]

@@ -92,6 +92,7 @@ class Task(Interface):
         ...
 
     fulfilled_rule: str  # what `fulfilled` checks, in a line ("" when the task has no rule)
+    action_cost: float  # per squared wheel command (mean over robots and wheels), 0 for none
 
     def fulfilled(self, scene: Scene, radius: float) -> np.ndarray | None:
         """Per arena, is the task fulfilled in this state (``[n_envs]`` bool)? None for a task
@@ -124,6 +125,7 @@ class TaskBase:
         return None
 
     fulfilled_rule: str = ""
+    action_cost: float = 0.0
 
     def fulfilled(self, scene: Scene, radius: float) -> np.ndarray | None:
         return None

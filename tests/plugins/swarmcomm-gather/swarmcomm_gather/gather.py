@@ -1,4 +1,5 @@
-"""``rendezvous``: gather the swarm. Reward: minus the mean pairwise distance (metres)."""
+"""``gather``: the swarm gathers. Reward: minus the mean pairwise distance (metres); a simpler
+task than the built-in ``rendezvous`` (no cap at the radius, no action cost)."""
 
 import numpy as np
 
@@ -16,8 +17,8 @@ def mean_pairwise_distance(positions: np.ndarray) -> np.ndarray:
 
 
 @register_task
-class Rendezvous(TaskBase):
-    name = "rendezvous"
+class Gather(TaskBase):
+    name = "gather"
     description = "gather: reward minus the mean pairwise distance (m)"
     metrics = (Metric("mean_distance", "mean distance between robots (m)", higher_is_better=False),)
     default_protocol = "nearest"

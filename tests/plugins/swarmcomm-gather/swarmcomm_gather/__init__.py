@@ -1,0 +1,1 @@
+"""Example swarmcomm plugin: the ``gather`` task and the ``nearest`` protocol."""

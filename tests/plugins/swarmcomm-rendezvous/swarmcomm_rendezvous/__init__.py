@@ -1,1 +1,0 @@
-"""Example swarmcomm plugin: the ``rendezvous`` task and the ``nearest`` protocol."""
