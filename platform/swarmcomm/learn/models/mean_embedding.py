@@ -57,8 +57,24 @@ class MeanEmbedding(nn.Module):
     def forward(self, pairs: torch.Tensor) -> torch.Tensor:
         own, rows, mask = self.split(pairs)
         count = mask.sum(-1, keepdim=True)
-        total = (self.phi(rows) * mask.unsqueeze(-1)).sum(-2)
+        total = masked_sum(self.phi, rows, mask)
         return torch.cat([own, total / count.clamp(min=1.0), count / mask.shape[-1]], dim=-1)
+
+
+def masked_sum(phi: nn.Module, rows: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``sum_j mask_j * phi(row_j)`` over each set ``[..., K, F] -> [..., E]``, phi run on the
+    rows in use only: most of a set's ``K`` rows are padding (a robot sees a few neighbours),
+    so this costs a fraction of phi over every row, with the same sums (and gradients) up to
+    the order of the additions."""
+    k, width = rows.shape[-2:]
+    flat_rows, flat_mask = rows.reshape(-1, width), mask.reshape(-1)
+    used = (flat_mask != 0).nonzero().squeeze(1)  # [V] rows in use
+    embedded = phi(flat_rows.index_select(0, used)) * flat_mask.index_select(0, used)[:, None]
+    sets = rows.shape[:-2].numel()
+    total = embedded.new_zeros(sets, embedded.shape[-1]).index_add(
+        0, torch.div(used, k, rounding_mode="floor"), embedded
+    )
+    return total.reshape(*rows.shape[:-2], embedded.shape[-1])
 
 
 class NearestRows(nn.Module):
