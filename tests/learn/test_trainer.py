@@ -8,23 +8,35 @@ from swarmcomm.learn import TrainConfig, Trainer
 CONFIG = TrainConfig(n_envs=2, episodes_per_iter=4, episode_steps=40, iterations=3)
 
 
-def test_checkpoint_round_trip_continues_like_an_uninterrupted_run():
-    straight = Trainer(CONFIG)
+TIMES = ("agent_steps_per_s", "time_collect_s", "time_update_s")
+
+
+@pytest.mark.parametrize(
+    "config",
+    [CONFIG, CONFIG.with_overrides(n_agents=40)],
+    ids=["10-robots", "40-robots-in-contact"],
+)
+def test_checkpoint_round_trip_continues_exactly_like_an_uninterrupted_run(config):
+    """Bit for bit: a crowded arena ends its episodes with robots in contact, and nothing of
+    the physics (Chipmunk's cached contacts, its collision tree) may carry into the next."""
+    straight = Trainer(config)
     expected = [straight.iterate() for _ in range(3)]
 
-    first = Trainer(CONFIG)
+    first = Trainer(config)
     first.iterate()
     buffer = io.BytesIO()
     torch.save(first.state_dict(), buffer)
     buffer.seek(0)
-    resumed = Trainer(CONFIG)
+    resumed = Trainer(config)
     resumed.load_state_dict(torch.load(buffer, weights_only=True))
     assert resumed.iteration == 1
     continued = [resumed.iterate() for _ in range(2)]
     for want, got in zip(expected[1:], continued, strict=True):
-        for name in ("return_mean", "kl", "entropy", "value_loss", "env_steps"):
-            # Equal up to float rounding (BLAS paths depend on memory layout).
-            assert got[name] == pytest.approx(want[name], rel=1e-3), name
+        assert {k: v for k, v in got.items() if k not in TIMES} == {
+            k: v for k, v in want.items() if k not in TIMES
+        }
+    for want, got in zip(straight.policy.parameters(), resumed.policy.parameters(), strict=True):
+        assert torch.equal(want, got)
 
 
 def test_iteration_collects_whole_episodes_from_every_robot():

@@ -121,10 +121,20 @@ class SwarmWorld:
         self.arena_size, self.spec = float(arena_size), spec
         self.control_dt, self.substeps = control_dt, substeps
         self.sub_dt = control_dt / substeps
-        starts = list(range(0, n_envs, max(1, arenas_per_space)))
-        sizes = [min(arenas_per_space, n_envs - start) for start in starts]
+        self.solver_iterations, self.arenas_per_space = solver_iterations, arenas_per_space
+        chipmunk.check_body_layout()
+        self._build_spaces()
+        self.positions = np.zeros((n_envs, n_agents, 2))
+        self.angles = np.zeros((n_envs, n_agents))
+        self._read_pose()
+
+    def _build_spaces(self) -> None:
+        """New pymunk spaces with every robot in its arena's corner, at rest."""
+        n_envs, n_agents = self.n_envs, self.n_agents
+        starts = list(range(0, n_envs, max(1, self.arenas_per_space)))
+        sizes = [min(self.arenas_per_space, n_envs - start) for start in starts]
         self._shards = [
-            _Shard(size, n_agents, self.arena_size, spec, self.sub_dt, solver_iterations)
+            _Shard(size, n_agents, self.arena_size, self.spec, self.sub_dt, self.solver_iterations)
             for size in sizes
         ]
         self.origins = np.concatenate([shard.origins for shard in self._shards])
@@ -132,7 +142,6 @@ class SwarmWorld:
             slice(start * n_agents, (start + size) * n_agents)
             for start, size in zip(starts, sizes, strict=True)
         ]
-        chipmunk.check_body_layout()
         self._space_addresses = np.array(
             [chipmunk.address(shard.space._space) for shard in self._shards], dtype=np.uintp
         )
@@ -141,9 +150,6 @@ class SwarmWorld:
             dtype=np.uintp,
         )
         self._shard_starts = np.array([0] + [s.stop for s in self._robot_slices], dtype=np.int64)
-        self.positions = np.zeros((n_envs, n_agents, 2))
-        self.angles = np.zeros((n_envs, n_agents))
-        self._read_pose()
 
     @property
     def n_robots(self) -> int:
@@ -169,11 +175,18 @@ class SwarmWorld:
     ) -> None:
         """Place the robots of some arenas (all when ``env_ids`` is None), at rest.
 
+        Placing every arena starts from new pymunk spaces: Chipmunk keeps contacts (and their
+        impulses, to warm-start its solver) and a collision tree from step to step, and these
+        would carry one episode's physics into the next, so that a run resumed from a
+        checkpoint, whose spaces are new, would depart from the run that went on.
+
         Args:
             positions: ``[len(env_ids), n_agents, 2]`` arena-local metres.
             angles: ``[len(env_ids), n_agents]`` radians.
         """
         env_ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids)
+        if len(np.unique(env_ids)) == self.n_envs:
+            self._build_spaces()
         rows = self._get(_FULL, 6)  # x, y, angle, vx, vy, omega
         robots = rows.reshape(self.n_envs, self.n_agents, 6)
         robots[env_ids, :, 0:2] = np.asarray(positions) + self.origins[env_ids]
