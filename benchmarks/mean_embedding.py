@@ -33,9 +33,9 @@ MEAN_EMBEDDING = {"task": "edge", "protocol": "set", "network": "me-nn"}
 def timed_iteration(trainer: Trainer) -> tuple[float, float]:
     """Seconds of one iteration's collection and update."""
     start = time.perf_counter()
-    rollout = trainer.collect()
+    rollouts = trainer.collect()
     collected = time.perf_counter()
-    trainer.update(rollout)
+    trainer.update(rollouts)
     trainer.iteration += 1
     return collected - start, time.perf_counter() - collected
 

@@ -131,8 +131,9 @@ class OpCounter(TorchDispatchMode):
         return counted
 
 
-def warmed_up(config: TrainConfig) -> tuple[Trainer, Rollout]:
-    """A trainer after one warm-up iteration, and the batch its next collection gives."""
+def warmed_up(config: TrainConfig) -> tuple[Trainer, list[Rollout]]:
+    """A trainer after one warm-up iteration, and the batch its next collection gives (one
+    `Rollout`: the benchmark's runs train one swarm size)."""
     trainer = Trainer(config)
     trainer.iterate()
     return trainer, trainer.collect()
@@ -168,8 +169,8 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     (Adam fused, as everywhere: a CPU machine counts what a GPU would launch); and the
     floating-point operations of its matrix products, forward and backward
     (torch's FLOP counter, which counts the products only)."""
-    trainer, rollout = warmed_up(config)
-    report_first_layer_inputs(rollout)
+    trainer, rollouts = warmed_up(config)
+    report_first_layer_inputs(rollouts[0])
     counter = OpCounter()
     flops = FlopCounterMode(
         display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}
@@ -180,7 +181,7 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     if hasattr(jacobian_module, "JACOBIAN_ROWS"):
         one_piece = unittest.mock.patch.object(jacobian_module, "JACOBIAN_ROWS", sys.maxsize)
     with parts_wrapped(counter.wrap, labels), one_piece, counter, flops:
-        trainer.update(rollout)
+        trainer.update(rollouts)
     return counter.counts, float(flops.get_total_flops())
 
 
@@ -227,9 +228,9 @@ def report_profile(config: TrainConfig, rows: int = 15) -> None:
     the ``rows`` operators with the most self time, then the self time by kind."""
     from torch.profiler import ProfilerActivity, profile
 
-    trainer, rollout = warmed_up(config)
+    trainer, rollouts = warmed_up(config)
     with profile(activities=[ProfilerActivity.CPU]) as prof:
-        trainer.update(rollout)
+        trainer.update(rollouts)
     events = prof.key_averages()
     print(events.table(sort_by="self_cpu_time_total", row_limit=rows))
     kind_of = {f"aten::{op}": kind for kind, ops in OP_KINDS.items() for op in ops}

@@ -34,7 +34,7 @@ def collected():
         TrainConfig(device="cpu", n_envs=4, episodes_per_iter=4, episode_steps=100, seed=1)
     )
     trainer.iterate()
-    rollout = trainer.collect()
+    (rollout,) = trainer.collect()
     steps = rollout.rewards.shape[0]
     pairs = torch.from_numpy(np.ascontiguousarray(rollout.histories[:, :, :, -1]))
     pairs = pairs.reshape(steps, -1, trainer.env.pair_dim)

@@ -35,11 +35,11 @@ def test_global_state_holds_poses_points_and_shortest_paths(rng):
 
 def test_central_critic_gives_every_robot_of_an_arena_its_arenas_value():
     trainer = Trainer(LINK.with_overrides(critic="central"))
-    rollout = trainer.collect()
+    (rollout,) = trainer.collect()
     assert rollout.states.shape == (30, 4, trainer.env.state_dim)
     assert rollout.final_states.shape == (4, trainer.env.state_dim)
     pairs = torch.from_numpy(rollout.histories[:, :, :, -1]).reshape(30, 40, -1)
-    inputs, values, last = trainer._values(rollout, pairs)
+    inputs, values, last = trainer._values([rollout], pairs)
     per_robot = values.reshape(30, 4, 10)
     assert torch.equal(per_robot, per_robot[:, :, :1].expand_as(per_robot))
     assert last.shape == (40,)
@@ -92,8 +92,8 @@ def test_skip_unrewarded_leaves_the_policy_alone_on_a_batch_without_reward(skip)
 
 def test_rewarded_fraction_counts_rewarded_arena_steps():
     trainer = Trainer(TrainConfig(n_envs=2, episodes_per_iter=2, episode_steps=20))
-    rollout = trainer.collect()
-    metrics = trainer.update(rollout)
+    (rollout,) = trainer.collect()
+    metrics = trainer.update([rollout])
     assert metrics["rewarded_fraction"] == pytest.approx((rollout.rewards != 0).mean())
     assert 0 < metrics["rewarded_fraction"] <= 1  # the edge task rewards most steps
 

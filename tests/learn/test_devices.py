@@ -277,7 +277,7 @@ def test_acting_on_the_device_waits_once_per_control_step():
     with StandInDevice() as device:
         trainer = Trainer(config)
         device.waits = 0
-        rollout = trainer.collect()
+        (rollout,) = trainer.collect()
     rounds = config.episodes_per_iter // config.n_envs
     assert device.waits == rounds * (config.episode_steps + 1)
     assert rollout.actions.shape == (config.episode_steps, config.n_envs, config.n_agents, 2)
@@ -330,7 +330,7 @@ def test_cuda_and_cpu_start_from_the_same_policy_and_noise():
     on_gpu = Trainer(TrainConfig(**SMOKE, device="cuda", rollout_device="cuda"))
     on_cpu = Trainer(TrainConfig(**SMOKE, device="cpu"))
     assert on_gpu.actor is on_gpu.policy
-    gpu_rollout, cpu_rollout = on_gpu.collect(), on_cpu.collect()
+    (gpu_rollout,), (cpu_rollout,) = on_gpu.collect(), on_cpu.collect()
     torch.testing.assert_close(
         torch.from_numpy(gpu_rollout.actions[0]), torch.from_numpy(cpu_rollout.actions[0])
     )

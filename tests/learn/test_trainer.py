@@ -41,7 +41,7 @@ def test_checkpoint_round_trip_continues_exactly_like_an_uninterrupted_run(confi
 
 def test_iteration_collects_whole_episodes_from_every_robot():
     trainer = Trainer(CONFIG)
-    rollout = trainer.collect()
+    (rollout,) = trainer.collect()  # one swarm size
     assert rollout.histories.shape[:3] == (40, 4, 10)  # steps x episodes x robots
     assert rollout.episode_returns.shape == (4,)
     metrics = trainer.iterate()

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import get_type_hints
 
 from swarmcomm.learn import BUDGETS, TrainConfig
-from swarmcomm.learn.config import field_docs
+from swarmcomm.learn.config import field_docs, swarm_sizes
 from swarmcomm.learn.devices import PLACEMENT_FIELDS, check_device_name
 
 
@@ -221,18 +221,18 @@ def add_config_fields(
     for field in dataclasses.fields(TrainConfig):
         if field.name in skip or field.name in PLACEMENT_FIELDS:
             continue
-        flag = "--" + field.name.replace("_", "-")
+        flags = ("--" + field.name.replace("_", "-"), *FLAG_ALIASES.get(field.name, ()))
         help = f"{docs[field.name]} (default: {field.default})"
         kind = hints[field.name]
         if kind is bool:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction, help=help)
+            group.add_argument(*flags, action=argparse.BooleanOptionalAction, help=help)
         elif kind is dict:
             help = f"{docs[field.name]} (default: none)"
-            group.add_argument(flag, nargs="+", type=option_item, metavar="NAME=VALUE", help=help)
+            group.add_argument(*flags, nargs="+", type=option_item, metavar="NAME=VALUE", help=help)
         elif field.name in choices:
-            group.add_argument(flag, **one_of(choices[field.name], field.name.upper(), help))
+            group.add_argument(*flags, **one_of(choices[field.name], field.name.upper(), help))
         else:
-            group.add_argument(flag, type=_flag_type(field.name, kind), help=help)
+            group.add_argument(*flags, type=_flag_type(field.name, kind), help=help)
 
 
 def config_overrides(args: argparse.Namespace) -> dict:
@@ -259,7 +259,20 @@ def option_item(text: str) -> tuple[str, object]:
     return name.strip(), parsed
 
 
+def swarm_sizes_arg(text: str) -> int | tuple[int, ...]:
+    """An argument type: ``--n-agents`` (`swarm_sizes`: ``10``, ``5,10,20,40`` or ``5-40``)."""
+    try:
+        return swarm_sizes(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+FLAG_ALIASES = {"n_agents": ("--agents",)}  # the name the evaluation's sizes go by too
+
+
 def _flag_type(name: str, kind: type):
+    if name == "n_agents":
+        return swarm_sizes_arg
     if kind is int:
         return positive_int if name not in ("seed",) else non_negative_int
     if isinstance(kind, types.UnionType):

@@ -2,6 +2,7 @@
 
 import ast
 import inspect
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import cache
 from typing import TYPE_CHECKING
@@ -23,6 +24,51 @@ KEYED_FROM_DEFAULT = {
 """Fields added after run keys were first recorded: a run key leaves each out at this default
 value, so every cell recorded before keeps its key (`swarmcomm.runs.registry.run_key`)."""
 OBS_NORM_CLIP = 5.0  # standardized inputs are clipped to +-5, as in OpenAI baselines
+GROUP_SEED_STRIDE = 10_000
+"""With several swarm sizes, the arenas of size number ``g`` (0, 1, ...) draw their placements
+from seed ``seed + g * GROUP_SEED_STRIDE``: the first size's arenas from the run's seed."""
+
+
+def swarm_sizes(value: int | str | Sequence[int]) -> int | tuple[int, ...]:
+    """``n_agents`` as `TrainConfig` keeps it: one size as an int, several as a tuple of
+    distinct sizes, smallest first (a list of one size is that size: its run key is the
+    single size's).
+
+    Accepts ``10``, ``"10"``, ``[5, 10, 20, 40]``, ``"5,10,20,40"`` and a range ``"5-40"``,
+    read as sizes doubling from its low end, its high end the last: 5-40 is 5, 10, 20, 40 and
+    5-30 is 5, 10, 20, 30 (doubling spreads the sizes evenly over the density scales).
+    """
+    if isinstance(value, str):
+        value = _sizes_of_text(value)
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        value = [value]
+    sizes = list(value) if isinstance(value, Sequence) else None
+    if not sizes or not all(isinstance(n, int) and not isinstance(n, bool) for n in sizes):
+        raise ValueError(
+            f"n_agents must be a swarm size, a list of sizes or a range such as 5-40, got {value!r}"
+        )
+    if min(sizes) < 1:
+        raise ValueError(f"n_agents: swarm sizes must be >= 1, got {value!r}")
+    distinct = tuple(sorted(set(sizes)))
+    return distinct[0] if len(distinct) == 1 else distinct
+
+
+def _sizes_of_text(text: str) -> list[int]:
+    low, dash, high = text.strip().partition("-")
+    try:
+        if not dash:
+            return [int(n) for n in text.split(",") if n.strip()]
+        low, high = int(low), int(high)
+    except ValueError:
+        raise ValueError(
+            f"n_agents must be a size (10), sizes (5,10,20,40) or a range (5-40), got {text!r}"
+        ) from None
+    if not 1 <= low <= high:
+        raise ValueError(f"n_agents: a range runs from a size >= 1 up, got {text!r}")
+    sizes = [low]
+    while sizes[-1] * 2 < high:
+        sizes.append(sizes[-1] * 2)
+    return [*sizes, high] if high != low else sizes
 
 
 @dataclass(frozen=True)
@@ -55,8 +101,10 @@ class TrainConfig:
     """(action, observation) pairs each robot's policy sees (eta in the paper)"""
     seed: int = 0
     """seed of the placements, the exploration noise and the networks' initial weights"""
-    n_agents: int = 10
-    """robots per arena"""
+    n_agents: int | tuple[int, ...] = 10
+    """robots per arena: one size, or several (a list, or a range such as 5-40: 5, 10, 20, 40,
+    doubling); with several, each round's arenas are shared out over the sizes, smallest
+    first, and one policy learns from all of them"""
     arena_size: float = 1.0
     """side of the square arena in metres"""
     radius: float = 0.2
@@ -132,7 +180,8 @@ class TrainConfig:
     """where the policy acts during collection (default: cpu; see benchmarks/)"""
 
     def __post_init__(self) -> None:
-        self.env_config()  # validates the environment fields
+        object.__setattr__(self, "n_agents", swarm_sizes(self.n_agents))
+        self.env_config(n_agents=self.sizes[0])  # validates the environment fields
         positive_ints = (
             "iterations",
             "n_envs",
@@ -183,17 +232,59 @@ class TrainConfig:
         check_device_name(self.rollout_device)
         if self.cg_damping < 0:
             raise ValueError(f"cg_damping must be >= 0, got {self.cg_damping!r}")
+        self._check_sizes()
+
+    def _check_sizes(self) -> None:
+        sizes = self.sizes
+        if len(sizes) == 1:
+            return
+        if self.critic == "central":
+            raise ValueError(
+                "critic central reads the arena's state, whose size is the swarm's: "
+                f"train one swarm size with it (n_agents = {sizes[0]}), or critic local"
+            )
+        if self.n_envs < len(sizes):
+            raise ValueError(
+                f"n_envs ({self.n_envs}) must be at least the number of swarm sizes "
+                f"({len(sizes)}): every size needs an arena in every round"
+            )
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """The swarm sizes trained on, smallest first (one for most runs)."""
+        return self.n_agents if isinstance(self.n_agents, tuple) else (self.n_agents,)
+
+    def arena_groups(self) -> list[tuple[int, int]]:
+        """``(robots, arenas)`` per swarm size: a round's ``n_envs`` arenas shared out evenly,
+        the smaller sizes taking one more where they do not divide."""
+        sizes = self.sizes
+        share, extra = divmod(self.n_envs, len(sizes))
+        return [(n, share + (g < extra)) for g, n in enumerate(sizes)]
+
+    def env_configs(self) -> list["EnvConfig"]:
+        """One environment per swarm size (`arena_groups`), seeded as `GROUP_SEED_STRIDE`
+        says: a single size's is `env_config`'s."""
+        return [
+            self.env_config(n_envs=arenas, n_agents=n, seed=self.seed + g * GROUP_SEED_STRIDE)
+            for g, (n, arenas) in enumerate(self.arena_groups())
+        ]
 
     def env_config(
         self, n_envs: int | None = None, n_agents: int | None = None, seed: int | None = None
     ) -> "EnvConfig":
+        """The environment of these settings; ``n_agents`` is needed where the config trains
+        several swarm sizes (`env_configs` gives one per size)."""
         from swarmcomm.env import EnvConfig
 
+        if n_agents is None and len(self.sizes) > 1:
+            raise ValueError(
+                f"this config trains swarm sizes {list(self.sizes)}: name one (n_agents=...)"
+            )
         return EnvConfig(
             task=self.task,
             protocol=self.protocol,
             history=self.history,
-            n_agents=self.n_agents if n_agents is None else n_agents,
+            n_agents=self.sizes[0] if n_agents is None else n_agents,
             n_envs=self.n_envs if n_envs is None else n_envs,
             seed=self.seed if seed is None else seed,
             arena_size=self.arena_size,
@@ -217,7 +308,11 @@ class TrainConfig:
         }
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The fields as JSON would keep them (several swarm sizes as a list)."""
+        values = asdict(self)
+        if isinstance(self.n_agents, tuple):
+            values["n_agents"] = list(self.n_agents)
+        return values
 
     @classmethod
     def from_dict(cls, values: dict) -> "TrainConfig":

@@ -35,7 +35,7 @@ from swarmcomm.tasks import metric_names
 
 @dataclass
 class Rollout:
-    """Whole episodes: ``T`` steps x ``M`` arenas x ``N`` robots."""
+    """Whole episodes of one swarm size: ``T`` steps x ``M`` arenas x ``N`` robots."""
 
     histories: np.ndarray  # [T, M, N, H, D] float32
     actions: np.ndarray  # [T, M, N, 2] float32 (unclipped samples)
@@ -45,6 +45,15 @@ class Rollout:
     episode_metrics: dict[str, np.ndarray]  # name -> [M], per-step averages
     states: np.ndarray | None = None  # [T, M, G] global states (centralized critic only)
     final_states: np.ndarray | None = None  # [M, G]
+
+    @property
+    def n_agents(self) -> int:
+        return self.histories.shape[2]
+
+    @property
+    def final_windows(self) -> np.ndarray:
+        """The episodes' last windows robot by robot, ``[M * N, H, D]``."""
+        return self.final_histories.reshape(-1, *self.final_histories.shape[2:])
 
 
 class RunningMoments:
@@ -103,7 +112,14 @@ class Trainer:
         self.device = resolve_device(config.device)
         self.rollout_device = resolve_device(config.rollout_device)
         torch.set_num_threads(config.torch_threads)
-        self.env = SwarmEnv(config.env_config())
+        self.envs = [SwarmEnv(env) for env in config.env_configs()]  # one per swarm size
+        self.env = self.envs[0]  # the observation's shapes are every size's (checked)
+        shapes = {env.observation_shape for env in self.envs}
+        if len(shapes) > 1:
+            raise ValueError(
+                f"protocol {config.protocol!r} observes in shapes that depend on the swarm size "
+                f"({sorted(shapes)}): train it on one size"
+            )
         torch.manual_seed(config.seed)  # network initialization
         self.policy, self.value = build_networks(config, self.env)
         self.backend, self.backend_reason = choose_backend(
@@ -127,90 +143,81 @@ class Trainer:
         self.env_steps = 0
 
     # -- sampling ---------------------------------------------------------------------------
-    def collect(self) -> Rollout:
-        """``episodes_per_iter`` whole episodes, ``n_envs`` at a time."""
+    def collect(self) -> list[Rollout]:
+        """``episodes_per_iter`` whole episodes, ``n_envs`` at a time: one `Rollout` per swarm
+        size (`TrainConfig.arena_groups`; one for a run of a single size)."""
         rounds = [
             self._collect_round()
             for _ in range(self.config.episodes_per_iter // self.config.n_envs)
         ]
-        if len(rounds) == 1:
-            return rounds[0]
-        return Rollout(
-            histories=np.concatenate([r.histories for r in rounds], axis=1),
-            actions=np.concatenate([r.actions for r in rounds], axis=1),
-            rewards=np.concatenate([r.rewards for r in rounds], axis=1),
-            final_histories=np.concatenate([r.final_histories for r in rounds]),
-            episode_returns=np.concatenate([r.episode_returns for r in rounds]),
-            episode_metrics={
-                k: np.concatenate([r.episode_metrics[k] for r in rounds])
-                for k in rounds[0].episode_metrics
-            },
-            states=_concat_or_none([r.states for r in rounds], axis=1),
-            final_states=_concat_or_none([r.final_states for r in rounds], axis=0),
-        )
+        return [_concat_rounds(list(group)) for group in zip(*rounds, strict=True)]
 
-    def _collect_round(self) -> Rollout:
-        env, steps = self.env, self.config.episode_steps
+    def _collect_round(self) -> list[Rollout]:
+        """One episode in every arena of every size; the policy acts for all robots at once."""
+        envs, steps = self.envs, self.config.episode_steps
         central = self.config.critic == "central"
-        obs = env.reset()
-        histories = np.empty((steps, *obs.shape), dtype=np.float32)
-        actions = np.empty((steps, env.n_envs, env.n_agents, env.act_dim), dtype=np.float32)
-        rewards = np.empty((steps, env.n_envs), dtype=np.float32)
-        states = np.empty((steps, env.n_envs, env.state_dim), dtype=np.float32) if central else None
+        obs = [env.reset() for env in envs]
+        histories = [np.empty((steps, *o.shape), dtype=np.float32) for o in obs]
+        actions = [np.empty((steps, e.n_envs, e.n_agents, e.act_dim), np.float32) for e in envs]
+        rewards = [np.empty((steps, env.n_envs), dtype=np.float32) for env in envs]
+        states = (
+            np.empty((steps, envs[0].n_envs, envs[0].state_dim), np.float32) if central else None
+        )
+        robots = np.cumsum([0] + [env.n_envs * env.n_agents for env in envs])
+        done, infos = [None] * len(envs), [None] * len(envs)
         std = self.actor.log_std.detach().cpu().exp()
         actor = self.backend.actor(self.actor)
         for t in range(steps):
-            histories[t] = obs
+            for history, o in zip(histories, obs, strict=True):
+                history[t] = o
             if central:
-                states[t] = env.global_state()
+                states[t] = envs[0].global_state()
+            windows = np.concatenate([o.reshape(-1, *o.shape[2:]) for o in obs])  # [B, H, D]
             with torch.no_grad():  # on a CPU actor .to() and .cpu() return their input
-                windows = torch.from_numpy(obs).to(self.rollout_device)
-                mean = actor.mean_action(windows).cpu()
+                mean = actor.mean_action(torch.from_numpy(windows).to(self.rollout_device)).cpu()
                 noise = torch.randn(mean.shape, generator=self.generator)
                 action = (mean + std * noise).numpy()
-            actions[t] = action
-            obs, rewards[t], done, info = env.step(action)
+            for g, env in enumerate(envs):
+                wheels = action[robots[g] : robots[g + 1]].reshape(actions[g].shape[1:])
+                actions[g][t] = wheels
+                obs[g], rewards[g][t], done[g], infos[g] = env.step(wheels)
             self.stop_point()
-        if not done.all():
+        if not all(d.all() for d in done):
             raise RuntimeError("episodes of all arenas must end together")
-        episode = info["episode"]
-        metrics = {name: episode[name] for name in metric_names(env.task)}
-        self.env_steps += steps * env.n_envs
-        final_states = info["final_state"] if central else None
-        return Rollout(
-            histories,
-            actions,
-            rewards,
-            info["final_obs"],
-            episode["return"],
-            metrics,
-            states,
-            final_states,
-        )
+        self.env_steps += steps * self.config.n_envs
+        parts = zip(envs, histories, actions, rewards, infos, strict=True)
+        return [_episodes(env, h, a, r, info, states) for env, h, a, r, info in parts]
 
     # -- learning ---------------------------------------------------------------------------
     def _to_device(self, array: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(np.ascontiguousarray(array)).to(self.device)
 
-    def update(self, rollout: Rollout) -> dict[str, float]:
+    def _side_by_side(self, arrays: list[np.ndarray]) -> torch.Tensor:
+        """Per-size arrays ``[T, M_g, N_g, ...]`` as one trajectory tensor ``[T, B, ...]`` on
+        the device: B = every size's arenas x robots, the sizes one after another."""
+        steps, tail = arrays[0].shape[0], arrays[0].shape[3:]
+        return torch.cat([self._to_device(a).reshape(steps, -1, *tail) for a in arrays], dim=1)
+
+    def update(self, rollouts: list[Rollout]) -> dict[str, float]:
+        """One TRPO step and value fit on the episodes of every swarm size (`collect`)."""
         cfg = self.config
-        n_steps, n_arenas, n_agents = rollout.histories.shape[:3]
         # Robots side by side: trajectories [T, B = arenas x robots, ...]. A window's older
         # pairs are earlier steps' newest pairs, so only the newest pair moves to the device.
-        pairs = self._to_device(rollout.histories[:, :, :, -1]).reshape(
-            n_steps, -1, self.env.pair_dim
-        )
+        pairs = self._side_by_side([r.histories[:, :, :, -1] for r in rollouts])
         if self.input_moments is not None:
             self._update_input_statistics(pairs)
-        value_inputs, values, last_values = self._values(rollout, pairs)
-        rewards = self._to_device(rollout.rewards).repeat_interleave(n_agents, dim=1)
+        value_inputs, values, last_values = self._values(rollouts, pairs)
+        rewards = torch.cat(
+            [self._to_device(r.rewards).repeat_interleave(r.n_agents, dim=1) for r in rollouts],
+            dim=1,
+        )
         advantages, returns = gae(rewards, values, last_values, cfg.gamma, cfg.gae_lambda)
         ev = explained_variance(values.reshape(-1), returns.reshape(-1))
         if cfg.normalize_advantages:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-        actions = self._to_device(rollout.actions).reshape(n_steps, -1, self.env.act_dim)
+        actions = self._side_by_side([r.actions for r in rollouts])
         batch = Batch(pairs, actions, advantages, returns)
-        rewarded = float((rollout.rewards != 0).mean())
+        rewarded = float(np.mean(np.concatenate([r.rewards for r in rollouts], axis=1) != 0))
         skipped = cfg.skip_unrewarded and rewarded == 0
         if skipped:
             entropy = self.backend.distribution(self.policy, pairs).entropy().sum(-1).mean()
@@ -230,7 +237,7 @@ class Trainer:
             )
         self.stop_point()
         if cfg.critic == "central":  # one value per arena: its robots share the return
-            returns = returns[:, ::n_agents]
+            returns = returns[:, :: rollouts[0].n_agents]  # (one swarm size: TrainConfig)
         value_loss = fit_value(
             self.value,
             self.optimizer,
@@ -256,17 +263,20 @@ class Trainer:
         }
 
     def _values(
-        self, rollout: Rollout, pairs: torch.Tensor
+        self, rollouts: list[Rollout], pairs: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The value's inputs, its values ``[T, B]`` and bootstrap values ``[B]`` per robot."""
-        n_agents, backend = self.env.n_agents, self.backend
-        if self.config.critic == "central":
+        backend = self.backend
+        if self.config.critic == "central":  # one swarm size (TrainConfig refuses several)
+            (rollout,) = rollouts
+            n_agents = rollout.n_agents
             states = self._to_device(rollout.states)  # [T, M, G]
             values = backend.values(self.value, states).repeat_interleave(n_agents, dim=1)
             last = backend.value_of(self.value, self._to_device(rollout.final_states))
             return states, values, last.repeat_interleave(n_agents)
         values = backend.values(self.value, pairs)
-        last = backend.value_of(self.value, self._to_device(rollout.final_histories)).reshape(-1)
+        final = np.concatenate([r.final_windows for r in rollouts])
+        last = backend.value_of(self.value, self._to_device(final))
         return pairs, values, last
 
     def _update_input_statistics(self, pairs: torch.Tensor) -> None:
@@ -287,16 +297,22 @@ class Trainer:
         """One learning iteration; returns its metrics (logged with step = iteration)."""
         self._check_finite({})  # a diverged policy is reported as such, before it acts
         start = time.perf_counter()
-        rollout = self.collect()
+        rollouts = self.collect()
         collected = time.perf_counter()
-        metrics = self.update(rollout)
+        metrics = self.update(rollouts)
         done = time.perf_counter()
         self.iteration += 1
-        agent_steps = rollout.rewards.size * self.env.n_agents
+        agent_steps = sum(r.rewards.size * r.n_agents for r in rollouts)
+        returns = np.concatenate([r.episode_returns for r in rollouts])
+        episode_metrics = {
+            name: np.concatenate([r.episode_metrics[name] for r in rollouts])
+            for name in rollouts[0].episode_metrics
+        }
         metrics = {
-            "return_mean": float(rollout.episode_returns.mean()),
-            "return_std": float(rollout.episode_returns.std()),
-            **{name: float(v.mean()) for name, v in rollout.episode_metrics.items()},
+            "return_mean": float(returns.mean()),
+            "return_std": float(returns.std()),
+            **{name: float(v.mean()) for name, v in episode_metrics.items()},
+            **(per_size_returns(rollouts) if len(rollouts) > 1 else {}),
             **metrics,
             "env_steps": float(self.env_steps),
             "agent_steps_per_s": agent_steps / (done - start),
@@ -332,6 +348,11 @@ class Trainer:
                 "torch_generator": self.generator.get_state(),
                 "env_rng": self.env.rng.bit_generator.state,
                 **(
+                    {"size_env_rngs": [e.rng.bit_generator.state for e in self.envs[1:]]}
+                    if len(self.envs) > 1
+                    else {}
+                ),
+                **(
                     {"input_moments": self.input_moments.state_dict()} if self.input_moments else {}
                 ),
             }
@@ -345,9 +366,58 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])  # moves its moments to the params'
         self.generator.set_state(state["torch_generator"].cpu())
         self.env.rng.bit_generator.state = state["env_rng"]
+        for env, rng in zip(self.envs[1:], state.get("size_env_rngs", []), strict=True):
+            env.rng.bit_generator.state = rng
         if self.input_moments is not None:
             self.input_moments.load_state_dict(state["input_moments"])
         self._refresh_actor()
+
+
+def per_size_returns(rollouts: list[Rollout]) -> dict[str, float]:
+    """``return_mean_nN``: the mean episode return of the arenas of ``N`` robots, per size."""
+    return {f"return_mean_n{r.n_agents}": float(r.episode_returns.mean()) for r in rollouts}
+
+
+def _episodes(
+    env: SwarmEnv,
+    histories: np.ndarray,
+    actions: np.ndarray,
+    rewards: np.ndarray,
+    info: dict,
+    states: np.ndarray | None,
+) -> Rollout:
+    """The `Rollout` of one batch of episodes of ``env`` from the arrays filled step by step
+    and the last step's ``info`` (`SwarmEnv.step`); ``states`` for the central critic."""
+    episode = info["episode"]
+    return Rollout(
+        histories,
+        actions,
+        rewards,
+        info["final_obs"],
+        episode["return"],
+        {name: episode[name] for name in metric_names(env.task)},
+        states,
+        info["final_state"] if states is not None else None,
+    )
+
+
+def _concat_rounds(rounds: list[Rollout]) -> Rollout:
+    """Rounds of episodes of one swarm size as one `Rollout`, arenas side by side."""
+    if len(rounds) == 1:
+        return rounds[0]
+    return Rollout(
+        histories=np.concatenate([r.histories for r in rounds], axis=1),
+        actions=np.concatenate([r.actions for r in rounds], axis=1),
+        rewards=np.concatenate([r.rewards for r in rounds], axis=1),
+        final_histories=np.concatenate([r.final_histories for r in rounds]),
+        episode_returns=np.concatenate([r.episode_returns for r in rounds]),
+        episode_metrics={
+            k: np.concatenate([r.episode_metrics[k] for r in rounds])
+            for k in rounds[0].episode_metrics
+        },
+        states=_concat_or_none([r.states for r in rounds], axis=1),
+        final_states=_concat_or_none([r.final_states for r in rounds], axis=0),
+    )
 
 
 def _concat_or_none(arrays: list[np.ndarray | None], axis: int) -> np.ndarray | None:
@@ -374,14 +444,16 @@ def planned_backend(config: TrainConfig) -> tuple[UpdateBackend, str]:
     Raises:
         Unsupported: ``update_backend`` is ``fast`` and the network is not supported.
     """
-    policy, value = build_networks(config, SwarmEnv(config.env_config(n_envs=1)))
+    policy, value = build_networks(
+        config, SwarmEnv(config.env_config(n_envs=1, n_agents=config.sizes[0]))
+    )
     return choose_backend(config.update_backend, policy, value, config.network)
 
 
 def load_policy(state: dict) -> tuple[TrainConfig, HistoryPolicy]:
     """The config and policy stored in a checkpoint (see `Trainer.state_dict`)."""
     config = TrainConfig.from_dict(state["config"])
-    env = SwarmEnv(config.env_config(n_envs=1))
+    env = SwarmEnv(config.env_config(n_envs=1, n_agents=config.sizes[0]))
     history, pair_dim = env.observation_shape
     sizes = {**config.network_args(), "neighbours": env.neighbour_rows}
     policy = HistoryPolicy(

@@ -136,9 +136,12 @@ def run_key(config: TrainConfig) -> str:
 
 
 def _value_name(value) -> str:
-    """A grid value in a variant's name: a table (network_options) as its items."""
+    """A grid value in a variant's name: a table (network_options) as its items, a list (swarm
+    sizes) as its values joined by dashes."""
     if isinstance(value, dict):
         return "-".join(f"{k}{v}" for k, v in value.items()) or "defaults"
+    if isinstance(value, list | tuple):
+        return "-".join(str(v) for v in value)
     return str(value)
 
 
