@@ -46,7 +46,7 @@ class Baseline:
 def baseline_key(config: TrainConfig, baseline: Baseline) -> str:
     """16 hex digits: the arena's settings (the environment config but its batch and seed)
     and the evaluation's."""
-    arena = asdict(config.env_config())
+    arena = asdict(config.env_config(n_agents=baseline.n_agents))
     for name in ("n_envs", "seed", "n_agents"):
         arena.pop(name)
     what = {"arena": arena, **asdict(baseline)}
@@ -118,7 +118,8 @@ def _record(
     name = f"{baseline.controller}-{config.task}-n{baseline.n_agents}"
     run = client.create_run(experiment_id(client, BASELINE_EXPERIMENT), tags=tags, run_name=name)
     run_id = run.info.run_id
-    params = {f"env.{k}": str(v) for k, v in asdict(config.env_config()).items()}
+    arena = config.env_config(n_agents=baseline.n_agents)
+    params = {f"env.{k}": str(v) for k, v in asdict(arena).items()}
     params.update({k: str(v) for k, v in asdict(baseline).items()})
     params.pop("env.n_envs"), params.pop("env.seed"), params.pop("env.n_agents")
     now = int(time.time() * 1000)
