@@ -115,3 +115,21 @@ def test_a_set_network_on_a_histogram_protocol_is_refused_in_one_line():
         env, _ = observed()
         HistoryPolicy(2, env.pair_dim, network="concat-k", network_options={"k": 40},
                       neighbours=env.neighbour_rows)  # fmt: skip
+
+
+def test_me_nns_feature_map_is_one_relu_layer_of_64_unless_asked_otherwise():
+    """The authors' public code maps each neighbour through one ReLU layer of 64 units."""
+    env, _ = observed()
+
+    def phi_widths(options: dict) -> list[int]:
+        policy = HistoryPolicy(
+            2, env.pair_dim, network="me-nn", network_options=options,
+            neighbours=env.neighbour_rows,
+        )  # fmt: skip
+        linears = [m for m in policy.net.reduce.phi if isinstance(m, torch.nn.Linear)]
+        return [m.out_features for m in linears]
+
+    assert phi_widths({}) == [64]
+    assert phi_widths({"layers": 2, "hidden": 32}) == [32, 32]
+    with pytest.raises(ValueError, match="layers must be >= 1"):
+        phi_widths({"layers": 0})

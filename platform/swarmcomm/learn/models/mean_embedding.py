@@ -12,7 +12,8 @@ then the window's encodings are concatenated and the head maps them to the outpu
 `HistoryNet`. The mean does not depend on the neighbours' order or number, so one policy runs
 at any swarm size. phi is
 
-- ``me-nn``: a small network trained with the rest (two ReLU layers, the follow-up's best);
+- ``me-nn``: a small network trained with the rest (the follow-up's best): ``layers`` ReLU
+  layers of ``hidden`` units, one of 64 by default, as in the authors' public code;
 - ``me-rbf``: fixed radial basis functions over distance and bearing (a soft 2-D histogram),
   each weighting the row's other features too (heading, shortest paths);
 - ``concat-k`` (the follow-up's baseline) takes the ``k`` nearest rows and their mask as they
@@ -67,10 +68,12 @@ def masked_sum(phi: nn.Module, rows: torch.Tensor, mask: torch.Tensor) -> torch.
     so this costs a fraction of phi over every row, with the same sums (and gradients) up to
     the order of the additions."""
     k, width = rows.shape[-2:]
-    flat_rows, flat_mask = rows.reshape(-1, width), mask.reshape(-1)
-    used = (flat_mask != 0).nonzero().squeeze(1)  # [V] rows in use
-    embedded = phi(flat_rows.index_select(0, used)) * flat_mask.index_select(0, used)[:, None]
     sets = rows.shape[:-2].numel()
+    flat_mask = mask.reshape(-1)
+    used = (flat_mask != 0).nonzero().squeeze(1)  # [V] rows in use
+    # gathered from the pairs' memory (rows is a view into them): the V rows alone are copied
+    chosen = rows.reshape(sets, k, width)[torch.div(used, k, rounding_mode="floor"), used % k]
+    embedded = phi(chosen) * flat_mask.index_select(0, used)[:, None]
     total = embedded.new_zeros(sets, embedded.shape[-1]).index_add(
         0, torch.div(used, k, rounding_mode="floor"), embedded
     )
@@ -143,11 +146,15 @@ class SetHistoryNet(PairwiseWindowNet):
         return self.pair_encoder(self.reduce(pairs))
 
 
-def me_nn(shape: NetworkShape, hidden: int) -> SetHistoryNet:
-    """phi: ``row_dim -> hidden -> hidden``, ReLU, trained with the rest."""
+def me_nn(shape: NetworkShape, hidden: int, layers: int) -> SetHistoryNet:
+    """phi: ``row_dim -> hidden (-> hidden ...)``, ``layers`` ReLU layers, trained with the
+    rest."""
+    if layers < 1:
+        raise ValueError(f"me-nn: layers must be >= 1, got {layers}")
     layout = shape.neighbours
+    widths = [layout.row_dim] + [hidden] * layers
     phi = nn.Sequential(
-        nn.Linear(layout.row_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+        *(m for a, b in zip(widths, widths[1:], strict=False) for m in (nn.Linear(a, b), nn.ReLU()))
     )
     embedding = MeanEmbedding(layout, phi, hidden)
     return SetHistoryNet(shape, embedding, embedding.out_dim)

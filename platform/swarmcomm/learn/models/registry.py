@@ -213,7 +213,10 @@ for _network in (
         "me-nn",
         "mean embedding of the neighbour rows through a learned feature map (JMLR 2019)",
         f"{_MEAN_EMBEDDING}:me_nn",
-        (NetworkOption("hidden", 64, "units of each of the feature map's two ReLU layers"),),
+        (
+            NetworkOption("hidden", 64, "units of each of the feature map's ReLU layers"),
+            NetworkOption("layers", 1, "ReLU layers of the feature map (the authors' code: 1)"),
+        ),
         SET,
     ),
     Network(
