@@ -57,6 +57,28 @@ protocol = "2dsp"
 critic = "central"
 """
 
+# The representation grid (`ReportSpec.representations` names mean-embeddings), made tiny: the
+# edge task's histogram and the three set networks, on 10 robots and on 5 and 10 together.
+TINY_REPRESENTATIONS = """
+budget = "smoke"
+seeds = 2
+[grid]
+task = ["edge"]
+history = [2]
+n_agents = [10, [5, 10]]
+[arms.2d]
+protocol = "2d"
+[arms.me-nn]
+protocol = "set"
+network = "me-nn"
+[arms.me-rbf]
+protocol = "set"
+network = "me-rbf"
+[arms.concat-k]
+protocol = "set"
+network = "concat-k"
+"""
+
 
 def test_replace_blocks_keeps_the_prose_and_appends_missing_blocks():
     text = f"# Report\n{PROSE}\n<!-- BEGIN generated: a -->\nold\n<!-- END generated: a -->\nend"
@@ -103,12 +125,15 @@ def reproduced(tmp_path_factory) -> Reproduced:
     panel.mkdir()
     (panel / "link-obs.toml").write_text(TINY_PANEL_PART)
     (panel / "tiny-panel.toml").write_text('include = ["link-obs"]\n')
+    (experiments / "tiny-me-edge.toml").write_text(TINY_REPRESENTATIONS)
+    (experiments / "mean-embeddings.toml").write_text('include = ["tiny-me-edge"]\n')
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
     args += ["--figures", str(figures), "--supplement", "tiny-link"]
     args += ["--supplement", "tiny-ablation", "--supplement", str(panel / "tiny-panel.toml")]
+    args += ["--supplement", "mean-embeddings"]
     result = Reproduced(tmp_path, report, figures, args, "")
     with pytest.MonkeyPatch.context() as monkeypatch:
         result.use(monkeypatch)
@@ -191,6 +216,27 @@ def test_reproduce_runs_the_grid_and_writes_the_report(reproduced, monkeypatch):
         assert len(client.get_metric_history(run.info.run_id, "eval_return_mean_n3")) == 1
 
 
+def test_a_representation_grid_gets_every_policy_on_every_size_and_the_follow_ups_claims(
+    reproduced,
+):
+    text = reproduced.text
+    variants = [f"{r}-n{n}" for r in ("2d", "me-nn", "me-rbf", "concat-k") for n in ("10", "5-10")]
+    final = table_rows(text, "final-mean-embeddings")
+    assert [row[0] for row in final[: len(variants)]] == variants
+    statements = [row[1] for row in final[len(variants) + 2 :]]  # the claims table follows
+    assert statements == [
+        "neural-network features are best (trained on 10 robots)",
+        "neural-network features are best (trained on 5-10 robots)",
+        "mean-embedding policies transfer across swarm sizes",
+    ]
+    sizes = table_rows(text, "sizes-tiny-me-edge")
+    policies = [(row[0], row[1]) for row in sizes]
+    assert ("me-nn-n10 (trained on 10)", "100") in policies
+    assert ("me-nn-n5-10 (trained on 5-10)", "40") in policies
+    assert [n for p, n in policies if p == "random actions"] == ["5", "10", "20", "40", "100"]
+    assert len(policies) == len(variants) * 5 + 5
+
+
 BLOCK = re.compile(r"<!-- BEGIN generated: (\S+) -->\n(.*?)<!-- END generated: \1 -->", re.S)
 
 
@@ -233,12 +279,12 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     """Archive the report's sweeps, import them into an empty store, regenerate: same report."""
     reproduced.use(monkeypatch)
     archive = tmp_path / "reference"
-    sweeps = ["paper", "tiny-link", "tiny-ablation", "tiny-panel"]
+    sweeps = ["paper", "tiny-link", "tiny-ablation", "tiny-panel", "mean-embeddings"]
     assert main(["archive", *sweeps, "--out", str(archive)]) == 0
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "fresh-clone"))
     assert main(["import", str(archive)]) == 0
     expected = generated_blocks(reproduced.text)
-    assert len(expected) == 16 and all(body.strip() for body in expected.values())
+    assert len(expected) == 18 and all(body.strip() for body in expected.values())
     report = tmp_path / "REPRODUCTION.md"
     report.write_text(replace_blocks(reproduced.text, dict.fromkeys(expected, "")))
     figures = tmp_path / "figures"

@@ -12,6 +12,8 @@ from swarmcomm.analysis.claims import (
     holm,
     margin_sensitivity,
     paper_claims,
+    representation_claims,
+    representation_of,
     welch,
 )
 
@@ -109,3 +111,60 @@ def test_the_margin_table_shows_where_a_verdict_flips():
     row = table.set_index("claim").loc["edge-obs: 1d is close to 2d"]
     assert row["5%"].startswith("not supported")
     assert row["10%"].startswith("supported") and row["20%"].startswith("supported")
+
+
+SEEDS3 = np.array([-1.0, 0.0, 1.0])
+
+
+def evaluations(part: str, rows: dict[tuple[str, int], np.ndarray]) -> pd.DataFrame:
+    return pd.DataFrame(
+        [
+            {"part": part, "variant": v, "seed": s, "agents": float(n), "return_mean": float(x)}
+            for (v, n), values in rows.items()
+            for s, x in enumerate(values)
+        ]
+    )
+
+
+def test_a_representation_grids_variants_name_the_representation_and_the_sizes():
+    assert representation_of("me-nn-n10") == ("me-nn", "10")
+    assert representation_of("concat-k-n5-40") == ("concat-k", "5-40")
+    assert representation_of("2dsp-n5-40") == ("2dsp", "5-40")
+
+
+def test_the_follow_ups_claims_are_decided_per_task_and_training_sizes():
+    returns = finals(
+        "edge",
+        {
+            "2d-n10": 100 + SEEDS3,
+            "me-nn-n10": 200 + SEEDS3,  # best on 10 robots
+            "me-rbf-n10": 150 + SEEDS3,
+            "concat-k-n10": 120 + SEEDS3,
+            "2d-n5-40": 300 + SEEDS3,  # the histogram beats me-nn on the mixed sizes
+            "me-nn-n5-40": 200 + SEEDS3,
+            "me-rbf-n5-40": 100 + SEEDS3,
+            "concat-k-n5-40": 100 + SEEDS3,
+        },
+    )
+    sizes = (5, 10, 20)
+    evaluated = evaluations(
+        "edge",
+        {(v, n): 50.0 * n + SEEDS3 for v in ("me-nn-n10", "me-rbf-n10") for n in sizes},
+    )
+    random = {("edge", n): 10.0 * n + SPREAD for n in sizes}
+    claims = {c.statement: c for c in representation_claims(returns, evaluated, random, ("edge",))}
+    best10 = claims["neural-network features are best (trained on 10 robots)"]
+    assert best10.verdict == "supported"
+    assert best10.evidence.count("vs ") == 3  # me-nn against 2d, me-rbf, concat-k
+    assert claims["neural-network features are best (trained on 5-40 robots)"].verdict == (
+        "not supported"
+    )
+    transfer = claims["mean-embedding policies transfer across swarm sizes"]
+    assert transfer.verdict == "supported"
+    assert "me-nn at 5 vs random" in transfer.evidence and "at 10" not in transfer.evidence
+    # a policy that loses to random commands on one size does not transfer
+    worse = evaluated.assign(
+        return_mean=np.where(evaluated.agents == 20, 0.0, evaluated.return_mean)
+    )
+    claims = representation_claims(returns, worse, random, ("edge",))
+    assert claims[-1].verdict == "not supported"

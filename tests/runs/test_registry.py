@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmcomm.learn import BUDGETS
+from swarmcomm.learn import BUDGETS, TrainConfig, budget
 from swarmcomm.runs.registry import (
     ExperimentError,
     list_sweeps,
@@ -86,6 +86,18 @@ def test_arms_combine_with_grid_axes(tmp_path, monkeypatch):
     assert [c.config.max_kl for c in sweep.cells] == [0.01, 0.01, 0.02, 0.02]
 
 
+def test_swarm_sizes_are_a_grid_axis_whose_single_size_keeps_its_key(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path))
+    (tmp_path / "sizes.toml").write_text(
+        'budget = "smoke"\nseeds = 1\n[grid]\nn_agents = [10, "5-10", [5, 40]]\n'
+    )
+    sweep = load_sweep("sizes")
+    assert sweep.variants() == ["n10", "n5-10", "n5-40"]
+    assert [c.config.n_agents for c in sweep.cells] == [10, (5, 10), (5, 40)]
+    plain = TrainConfig(**budget("smoke"))
+    assert sweep.cells[0].key == run_key(plain)
+
+
 BAD_FILES = [
     ("[arms.x]\nwheels = 3\n", "arms.x.wheels"),
     ("[arms]\nx = 3\n", "field 'arms'"),
@@ -138,14 +150,21 @@ def test_the_run_keys_of_every_experiment_file_are_pinned():
     experiment file adds its cells to data/run_keys.json.)"""
     pinned = json.loads((Path(__file__).parent / "data" / "run_keys.json").read_text())
     expanded = {
-        f"{name} {budget_name or 'file'}": [
-            f"{c.sweep}/{c.variant}/{c.seed} {c.key}"
-            for c in load_sweep(name, budget_name=budget_name).cells
-        ]
+        f"{name} {budget_name or 'file'}": pinned_cells(name, budget_name)
         for name in list_sweeps()
         for budget_name in (None, *BUDGETS)
     }
     assert expanded == pinned
+
+
+def pinned_cells(name: str, budget_name: str | None) -> list[str]:
+    """``PART/VARIANT/SEED KEY`` per cell, or the one line saying why the budget cannot train
+    the file (the smoke budget's 2 arenas a round and a grid of 4 swarm sizes)."""
+    try:
+        cells = load_sweep(name, budget_name=budget_name).cells
+    except ExperimentError as error:
+        return [f"refused: {str(error).rpartition(': ')[2]}"]
+    return [f"{c.sweep}/{c.variant}/{c.seed} {c.key}" for c in cells]
 
 
 def test_edge_obs_long_continues_the_paper_grids_edge_obs_cells():

@@ -356,3 +356,77 @@ def check_supplement_claims(returns: pd.DataFrame, part: str) -> list[Claim]:
             if "2dsp" in variants and other in variants
         ]
     )
+
+
+NEURAL_FEATURES = "me-nn"
+MEAN_EMBEDDINGS = ("me-nn", "me-rbf")
+TRAINED_ON_ONE_SIZE = "10"  # the swarm size of the follow-up's transfer claim's policies
+
+
+def representation_of(variant: str) -> tuple[str, str]:
+    """A representation grid's variant (``REPRESENTATION-nSIZES``: ``me-nn-n10``,
+    ``2dsp-n5-40``) as ``(representation, sizes)``: ``("me-nn", "10")``."""
+    representation, _, sizes = variant.rpartition("-n")
+    return (representation, sizes) if representation else (variant, "")
+
+
+def representation_claims(
+    returns: pd.DataFrame,
+    evaluated: pd.DataFrame,
+    random_returns: dict[tuple[str, int], np.ndarray],
+    parts: tuple[str, ...],
+) -> list[Claim]:
+    """The follow-up's two claims on a representation grid, as one Holm-corrected family.
+
+    - "neural-network features are best", per part and training sizes: me-nn's final return
+      above each other representation's trained on the same sizes (me-nn - X > 0 for every X);
+    - "mean-embedding policies transfer across swarm sizes", per part: me-nn and me-rbf trained
+      on 10 robots, run with mean actions on every other evaluated size, each above uniformly
+      random wheel commands there (per-seed evaluated returns against random's episodes).
+
+    Args:
+        returns: `final_values` of ``return_mean`` (part, variant, seed, value).
+        evaluated: part, variant, seed, agents, return_mean: each policy on each size.
+        random_returns: ``(part, robots)`` -> random commands' per-episode returns.
+        parts: the grid's parts (one per task).
+    """
+    claims = []
+    for part in parts:
+        variants = list(dict.fromkeys(returns[returns.part == part].variant))
+        for sizes in dict.fromkeys(representation_of(v)[1] for v in variants):
+            same = [v for v in variants if representation_of(v)[1] == sizes]
+            neural = f"{NEURAL_FEATURES}-n{sizes}"
+            if neural not in same or len(same) < 2:
+                continue
+            best = _values(returns, part, neural)
+            comparisons = [
+                _better(best, _values(returns, part, v), f"vs {representation_of(v)[0]}")
+                for v in same
+                if v != neural
+            ]
+            statement = f"neural-network features are best (trained on {sizes} robots)"
+            test = "me-nn - X > 0 for every other representation X, same training sizes"
+            claims.append(_claim(part, statement, test, comparisons))
+        claims += _transfer_claims(evaluated, random_returns, part)
+    return decide(claims)
+
+
+def _transfer_claims(
+    evaluated: pd.DataFrame, random_returns: dict[tuple[str, int], np.ndarray], part: str
+) -> list[Claim]:
+    """`representation_claims`' transfer claim for one part (none without evaluations)."""
+    comparisons = []
+    for embedding in MEAN_EMBEDDINGS:
+        variant = f"{embedding}-n{TRAINED_ON_ONE_SIZE}"
+        policy = evaluated[(evaluated.part == part) & (evaluated.variant == variant)]
+        for robots in sorted(set(policy.agents.astype(int)) - {int(TRAINED_ON_ONE_SIZE)}):
+            at = policy[policy.agents == robots]["return_mean"].to_numpy(dtype=float)
+            random = random_returns.get((part, robots), np.array([]))
+            comparisons.append(_better(at, random, f"{embedding} at {robots} vs random"))
+    if not comparisons:
+        return []
+    test = (
+        "me-nn's and me-rbf's policies trained on 10 robots, on every other evaluated size: "
+        "return - random's > 0"
+    )
+    return [_claim(part, "mean-embedding policies transfer across swarm sizes", test, comparisons)]

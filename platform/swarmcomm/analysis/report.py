@@ -140,15 +140,17 @@ def swarm_size_table(trained: pd.DataFrame, random: pd.DataFrame, task: str) -> 
     """Trained policies (mean +/- std over seeds) and random actions on every swarm size.
 
     Args:
-        trained: rows part, variant, seed, agents, return_mean and the task's metrics.
+        trained: rows part, variant, seed, agents, return_mean and the task's metrics, and
+            optionally ``trained_on``, the swarm sizes each policy trained on (default 10).
         random: rows agents, return_mean and the task's metrics (one batch of episodes).
     """
     metrics = task_metrics(task)
     rows = []
     for (variant, agents), group in trained.groupby(["variant", "agents"], sort=False):
         values = group["return_mean"].to_numpy()
+        trained_on = group["trained_on"].iloc[0] if "trained_on" in group else "10"
         row = {
-            "policy": f"{variant} (trained on 10)",
+            "policy": f"{variant} (trained on {trained_on})",
             "robots": int(agents),
             "seeds": len(values),
             "return (mean ± std)": f"{values.mean():.1f} ± {std_text(values)}",

@@ -10,7 +10,12 @@ import pandas as pd
 from mlflow import MlflowClient
 
 from swarmcomm.analysis import final_values, metric_histories
-from swarmcomm.analysis.claims import Claim, margin_sensitivity
+from swarmcomm.analysis.claims import (
+    Claim,
+    margin_sensitivity,
+    representation_claims,
+    representation_of,
+)
 from swarmcomm.analysis.report import (
     ablation_table,
     beats_random_everywhere,
@@ -159,6 +164,9 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
             f"{commits_text(runs)}.",
             "",
         ]
+        if sweep.name in ctx.spec.representations:
+            blocks.update(representation_blocks(ctx, sweep, runs, finals, lines))
+            continue
         if sweep.baseline:
             blocks[f"ablation-{sweep.name}"] = "\n".join(
                 lines + [ablation_block(ctx, sweep, runs, finals)]
@@ -177,6 +185,54 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
             ctx.log(f"  {sweep.name}: swarm sizes {ctx.options.sizes}")
             trained, random = evaluate_sizes(ctx, sweep, runs.dropna(subset=["run_id"]))
             blocks.update(sizes_blocks(trained, random, sweep.name))
+    return blocks
+
+
+def representation_blocks(
+    ctx: Context,
+    sweep: Sweep,
+    runs: pd.DataFrame,
+    finals: dict[str, pd.DataFrame],
+    lines: list[str],
+) -> dict[str, str]:
+    """A representation grid (`ReportSpec.representations`): block ``final-NAME`` (``lines``,
+    each part's final table and the follow-up's claims) and per part ``sizes-PART``: every
+    final policy, mean actions, on each of ``representation_sizes`` robots next to random
+    commands (the returns of arenas of other sizes are not comparable: rewards sum over
+    robots or pairs, so the table compares within a size)."""
+    sizes = list(ctx.spec.representation_sizes)
+    finished = runs.dropna(subset=["run_id"]).drop_duplicates("key")
+    ctx.log(f"  {sweep.name}: every final policy on {sizes} robots")
+    evaluated, random_returns, blocks = [], {}, {}
+    for part in sweep.parts:
+        config = next(cell.config for cell in sweep.cells if cell.sweep == part)
+        rows = [
+            {"part": part, "variant": cell.variant, "seed": cell.seed, **row}
+            for cell in finished[finished.part == part].itertuples()
+            for row in evaluated_rows(ctx, cell.run_id, sizes)
+        ]
+        random = {n: baseline_values(ctx, config, RANDOM, n) for n in sizes}
+        random_returns.update({(part, n): values["return"] for n, values in random.items()})
+        if rows:
+            frame = pd.DataFrame(rows)
+            frame["trained_on"] = [representation_of(v)[1] for v in frame.variant]
+            table = pd.DataFrame([baseline_row(random[n], n) for n in sizes])
+            blocks[f"sizes-{part}"] = (
+                swarm_size_table(frame, table, config.task)
+                + f"\n\n{ctx.options.episodes} episodes per run and size (placements from seed "
+                f"{ctx.spec.eval_seed}); beats random: the lower end of the bootstrap 95 % CI "
+                "of the mean return over seeds lies above random commands' return."
+            )
+            evaluated += rows
+        lines.append(final_table(finals, part, part_variants(sweep, part), config.task))
+    columns = ["part", "variant", "seed", "agents", "return_mean"]
+    evaluated_frame = pd.DataFrame(evaluated) if evaluated else pd.DataFrame(columns=columns)
+    claims = representation_claims(
+        finals["return_mean"], evaluated_frame, random_returns, sweep.parts
+    )
+    if claims:
+        lines += ["", claims_table(claims)]
+    blocks[f"final-{sweep.name}"] = "\n".join(lines)
     return blocks
 
 
@@ -306,13 +362,15 @@ def budget_lines(sweep: Sweep) -> list[str]:
     budgets: dict[tuple, list[str]] = {}
     for part in sweep.parts:
         config = next(cell.config for cell in sweep.cells if cell.sweep == part)
-        shape = (config.iterations, config.episodes_per_iter, config.episode_steps, config.n_agents)
+        robots = sum(n * arenas for n, arenas in config.arena_groups()) / config.n_envs
+        shape = (config.iterations, config.episodes_per_iter, config.episode_steps, robots)
         budgets.setdefault(shape, []).append(part)
     lines = []
     for (iterations, episodes, steps, agents), parts in budgets.items():
         env_steps = iterations * episodes * steps
         lines.append(
             f"- {', '.join(parts)}: {iterations} iterations x {episodes} episodes of {steps} "
-            f"steps = {env_steps:,} environment steps ({env_steps * agents:,} robot-steps) per run"
+            f"steps = {env_steps:,} environment steps ({round(env_steps * agents):,} robot-steps) "
+            "per run"
         )
     return lines

@@ -34,6 +34,11 @@ class ReportSpec:
         appendices: files beside the report (paths relative to its folder) whose generated
             blocks are rewritten in place: a block lives in the main report unless one of them
             holds its markers.
+        representations: supplements that compare representations (the follow-up's grid,
+            variants ``REPRESENTATION-nSIZES``): each part's final table, every final policy on
+            each of ``representation_sizes`` next to random commands, and the follow-up's
+            claims (`swarmcomm.analysis.claims.representation_claims`).
+        representation_sizes: the swarm sizes those policies are evaluated on.
         weight_sharing: the archived record of `benchmarks/weight_sharing.py` (a path
             relative to the report's folder) for block ``weight-sharing``; None: no block.
         template: the report's text before its first generation.
@@ -51,6 +56,8 @@ class ReportSpec:
     ablation_episodes: int = 20
     appendices: tuple[str, ...] = ()
     weight_sharing: str | None = None
+    representations: tuple[str, ...] = ()
+    representation_sizes: tuple[int, ...] = (5, 10, 20, 40, 100)
     template: str = "# Reproduction\n"
 
 
@@ -62,8 +69,13 @@ PAPER = ReportSpec(
     claims_at_margin=paper_claims,
     panels_at_other_settings=(("edge-obs-long", "edge-obs"), ("link-obs-r020", "link-obs")),
     baselines=((RANDOM_EDGES, "edge-obs", "edges"),),
-    appendices=("docs/reproduction/link-task.md", "docs/reproduction/rechecks.md"),
+    appendices=(
+        "docs/reproduction/link-task.md",
+        "docs/reproduction/rechecks.md",
+        "docs/reproduction/mean-embeddings.md",
+    ),
     weight_sharing="results/reference/benchmarks/weight-sharing.json",
+    representations=("mean-embeddings",),
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"
