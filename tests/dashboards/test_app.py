@@ -64,6 +64,10 @@ def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
         assert at.get("imgs") or at.get("image")
         assert at.selectbox[2].options[0] == "last.pt"  # checkpoints, newest first
         assert "iter_00001.pt" in at.selectbox[2].options
+        assert "10 robots" in at.get("image")[0].proto.imgs[0].caption  # as trained
+        at.selectbox[3].set_value(20).run()  # the policy of 10 robots acting for 20
+        assert not at.exception
+        assert "20 robots" in at.get("image")[0].proto.imgs[0].caption
     if page == "Export":
         assert len(at.get("download_button")) == 4
 
