@@ -211,9 +211,9 @@ def representation_blocks(
             for cell in finished[finished.part == part].itertuples()
             for row in evaluated_rows(ctx, cell.run_id, sizes)
         ]
-        random = {n: baseline_values(ctx, config, RANDOM, n) for n in sizes}
-        random_returns.update({(part, n): values["return"] for n, values in random.items()})
-        if rows:
+        if rows:  # random commands only beside finished policies (nothing to simulate else)
+            random = {n: baseline_values(ctx, config, RANDOM, n) for n in sizes}
+            random_returns.update({(part, n): values["return"] for n, values in random.items()})
             frame = pd.DataFrame(rows)
             frame["trained_on"] = [representation_of(v)[1] for v in frame.variant]
             table = pd.DataFrame([baseline_row(random[n], n) for n in sizes])
