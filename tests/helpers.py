@@ -51,6 +51,16 @@ def windows_from_pairs(pairs: torch.Tensor, history: int) -> torch.Tensor:
 # How long a server test waits for its server to exit after Ctrl-C: generous, because a loaded
 # machine (a sweep beside the tests) takes tens of seconds where an idle one takes one.
 SHUTDOWN_S = 120
+TINY_GRID = """
+description = "four tiny cells"
+budget = "smoke"
+seeds = 2
+[grid]
+task = ["edge"]
+protocol = ["2d", "sensor"]
+history = [2]
+"""
+"""An experiment file of four smoke cells, for launchers' tests."""
 
 
 def interruptible() -> None:

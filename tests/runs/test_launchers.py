@@ -16,19 +16,11 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
+from helpers import TINY_GRID as GRID
 from helpers import client_for, tracking_server
 from swarmcomm.runs.claims import claims_experiment
 from swarmcomm.runs.registry import load_sweep, unique_cells
 
-GRID = """
-description = "four tiny cells"
-budget = "smoke"
-seeds = 2
-[grid]
-task = ["edge"]
-protocol = ["2d", "sensor"]
-history = [2]
-"""
 ENV = {"MLFLOW_DISABLE_TELEMETRY": "true"}
 
 

@@ -1,6 +1,15 @@
+import os
+import re
+import signal
+import subprocess
+import sys
+
+import optuna
 import pytest
 from mlflow.tracking import MlflowClient
 
+from devtools import CHROMIUM, Browser
+from helpers import SHUTDOWN_S, free_port, interruptible
 from swarmcomm.cli import main
 from swarmcomm.runs import tune
 from swarmcomm.runs.registry import load_sweep
@@ -41,3 +50,42 @@ def test_tune_prunes_resumes_records_and_exports(store, monkeypatch):
 def test_tune_rejects_bad_arguments(store, capsys):
     assert main(["tune", "edge", "--protocol", "2dsp", "--trials", "1", "--budget", "smoke"]) == 2
     assert "allowed tasks" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_a_study_opens_in_optuna_dashboard_in_a_real_browser(store):
+    """``platform tune-dashboard STUDY``: optuna-dashboard on the study's storage, on loopback;
+    headless Chromium shows the study's page with its name and trials."""
+    storage = tune.open_storage(None)  # the default journal, as `platform tune` writes it
+    study = optuna.create_study(study_name="edge-2d-h2-smoke", storage=storage)
+    study.optimize(lambda trial: trial.suggest_float("max_kl", 1e-3, 5e-2), n_trials=3)
+    port = free_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "tune-dashboard", study.study_name]
+        + ["--port", str(port)],
+        env=os.environ,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=interruptible,
+    )
+    browser = Browser()
+    try:
+        first = server.stdout.readline()
+        url = re.search(r"http://127\.0\.0\.1:\d+/dashboard/studies/\d+", first)
+        assert url, first
+        seconds, page = browser.wait_for(url.group(0), "max_kl", deadline_s=120)
+        assert page, f"the study's page did not show its parameter in 120 s: {first}"
+        assert study.study_name in page
+    finally:
+        browser.close()
+        os.killpg(server.pid, signal.SIGINT)
+        server.wait(timeout=SHUTDOWN_S)
+
+
+def test_tune_dashboard_names_a_missing_study(store, capsys):
+    tune.tune("edge", "2d", 2, trials=1, budget_name="smoke")
+    assert main(["tune-dashboard", "no-such-study"]) == 2
+    err = capsys.readouterr().err
+    assert "no study 'no-such-study'" in err and "edge-2d-h2-smoke" in err

@@ -29,6 +29,16 @@ def build_parser() -> Parser:
     return parser
 
 
+def check_tracking_uri(uri: str | None) -> None:
+    """A server's or database's ``--tracking-uri`` must answer before the command starts: a
+    wrong or unreachable one fails in one line that names it, instead of minutes of retries."""
+    if uri and "://" in uri:
+        from swarmcomm.runs.patience import check_reachable, is_remote
+
+        if is_remote(uri):
+            check_reachable(uri)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``platform ARGV``: 0 on success, 1 when cells failed, 2 for a usage or input error
     (one line on stderr), a stopped command's own code (130 for Ctrl-C, 143 for SIGTERM), and
@@ -39,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"platform: error: {error}", file=sys.stderr)
         return 2
     try:
+        check_tracking_uri(getattr(args, "tracking_uri", None))
         return args.func(args)
     except (ValueError, PluginError) as error:
         print(f"platform {args.command}: error: {error}", file=sys.stderr)

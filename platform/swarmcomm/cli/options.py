@@ -140,7 +140,8 @@ SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
 
 def tracking_uri(text: str) -> str:
     """``--tracking-uri`` as given, or a path to a sqlite file (``other/mlflow.db``, no scheme)
-    as that store's ``sqlite:///`` URI, as the default store's path is."""
+    as that store's ``sqlite:///`` URI, as the default store's path is. (A server's or
+    database's URI is checked when the command starts: `swarmcomm.cli.main`.)"""
     if "://" in text or not text.lower().endswith(SQLITE_SUFFIXES):
         return text
     from swarmcomm.runs.tracking import sqlite_uri  # MLflow: loaded only when a path is given

@@ -14,6 +14,12 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     ui = sub.add_parser("ui", help="the MLflow UI on the results store")
     ui.add_argument("--port", type=int, default=5000)
     ui.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback only)")
+    ui.add_argument(
+        "--artifacts-destination",
+        metavar="DIR_OR_URI",
+        help="where the runs' artifacts go when clients send them through this server (a "
+        "tracking server for several hosts; default: ./mlartifacts)",
+    )
     add_tracking_uri(ui)
     ui.set_defaults(func=run_ui)
 
@@ -49,6 +55,8 @@ def run_ui(args: argparse.Namespace) -> int:
         "--workers",
         "1",
     ]
+    if args.artifacts_destination:
+        command += ["--artifacts-destination", args.artifacts_destination]
     # A browser of runs needs no background job workers.
     env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)

@@ -1,6 +1,9 @@
-"""``platform tune``: Optuna over the TRPO hyperparameters."""
+"""``platform tune``: Optuna over the TRPO hyperparameters; ``tune-dashboard``: its studies in
+optuna-dashboard."""
 
 import argparse
+import shutil
+import sys
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,6 +21,14 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
         "--storage", help="Optuna storage URL or journal file (default: results/optuna-journal.log)"
     )
     tune.add_argument("--workers", type=positive_int, default=1)
+    tune.add_argument(
+        "--seeds-per-trial",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="train each trial on seeds 0..K-1 and score the IQM of their final returns "
+        "(pruning on the IQM of their current returns); default 1",
+    )
     tune.add_argument("--study", help="study name (default: TASK-PROTOCOL-hH-BUDGET)")
     add_budget(tune, default="quick")
     tune.add_argument(
@@ -28,6 +39,15 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
         "--device", type=device_name, help="where trials learn (default: auto = CUDA if any)"
     )
     tune.set_defaults(func=run)
+
+    dashboard = sub.add_parser("tune-dashboard", help="optuna-dashboard on a tuning study")
+    dashboard.add_argument("study", help="the study's name (as `platform tune` printed it)")
+    dashboard.add_argument(
+        "--storage", help="its Optuna storage URL or journal file (default: as `platform tune`)"
+    )
+    dashboard.add_argument("--port", type=int, default=8080)
+    dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
+    dashboard.set_defaults(func=run_dashboard)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         args.budget,
         args.tracking_uri,
         args.device,
+        args.seeds_per_trial,
     )
     states = Counter(t.state.name for t in study.trials)
     print(
@@ -64,3 +85,18 @@ def run(args: argparse.Namespace) -> int:
     elif args.export:
         raise ValueError("no completed trial yet: nothing to export")
     return 0
+
+
+def run_dashboard(args: argparse.Namespace) -> int:
+    from swarmcomm.cli.serve import serve
+    from swarmcomm.runs import tune
+
+    storage, study_id = tune.locate_study(args.study, args.storage)
+    program = shutil.which("optuna-dashboard", path=str(Path(sys.executable).parent))
+    program = program or shutil.which("optuna-dashboard")
+    if program is None:
+        raise ValueError("optuna-dashboard is not installed (pip install optuna-dashboard)")
+    command = [program, storage, "--host", args.host, "--port", str(args.port), "--quiet"]
+    url = f"http://{args.host}:{args.port}/dashboard/studies/{study_id}"
+    print(f"study {args.study} in optuna-dashboard: {url} (storage {storage}); Ctrl-C stops it")
+    return serve(command)

@@ -27,7 +27,7 @@ had ended by then, and A releases only after the cell's run has ended. So B's se
 the cell's state shows that end: FINISHED, and B trains nothing; or FAILED / KILLED, and B
 resumes it as the retry it is. This needs a store in which every write is seen by every later
 read (sqlite; an MLflow server over one database), and a live launcher never taken for dead
-(its heartbeat is refreshed every `HEARTBEAT_S`, far under `STALE_AFTER_S`); should one be,
+(its heartbeat is refreshed every `heartbeat_every_s`, an eighth of `stale_after_s`); should one be,
 the second read still refuses a cell whose run has a fresh heartbeat.
 
 Why it ends. Of a key's live claims none is won before one is alone; the oldest is never
@@ -45,6 +45,7 @@ from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.liveness import (
     HEARTBEAT_TAG,
+    heartbeat_every_s,
     holder_alive,
     holder_name,
     holder_tags,
@@ -54,7 +55,6 @@ from swarmcomm.runs.tracking import experiment_id, search_all
 LAUNCHER_TAG = "launcher"
 WON_TAG = "claim_won"
 OUTCOME_TAG = "claim_outcome"  # how a claim ended: released | withdrawn | not needed | dead
-HEARTBEAT_S = 15.0  # how often a launcher refreshes the heartbeat of its claims
 
 
 def claims_experiment(experiment: str) -> str:
@@ -169,8 +169,9 @@ class Claims:
             with contextlib.suppress(Exception):
                 self.release(key, "released" if key in self.won else "withdrawn")
 
-    def heartbeat(self, every_s: float = HEARTBEAT_S) -> None:
-        """Refresh our claims' heartbeat, at most once per ``every_s``."""
+    def heartbeat(self, every_s: float | None = None) -> None:
+        """Refresh our claims' heartbeat, at most once per ``every_s`` (`heartbeat_every_s`)."""
+        every_s = heartbeat_every_s() if every_s is None else every_s
         now = time.time()
         if now - self._beat_at < every_s:
             return

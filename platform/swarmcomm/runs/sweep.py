@@ -38,12 +38,13 @@ from swarmcomm.runs.cell_states import (
 from swarmcomm.runs.cell_worker import CellJob, record_failure, run_cell
 from swarmcomm.runs.claims import Claim, Claims
 from swarmcomm.runs.invocations import record_invocation
+from swarmcomm.runs.liveness import stale_after_s
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
 from swarmcomm.runs.tracking import open_store
 
 POLL_S = 2.0  # the shortest wait between two polls of the store
-MAX_POLL_S = 30.0  # the longest, far under the claims' and runs' `liveness.STALE_AFTER_S`
+MAX_POLL_S = 30.0  # the longest, and at most a quarter of the heartbeat timeout
 POLL_COST_SHARE = 0.025  # at most this share of a core on polling an idle sweep
 WAKE_S = 0.2  # how often a waiting launcher looks at its workers and for a stop signal
 STOP_GRACE_S = 30.0  # how long a stopping launcher waits for its workers to stop their cells
@@ -100,10 +101,12 @@ def run_sweep(
 def poll_interval(step_s: float, staked: list[str]) -> float:
     """Seconds until the next poll: `POLL_S` while a claim awaits its second read; otherwise long
     enough that a poll of a large store (reading every cell's runs: 0.3 s for a few hundred)
-    costs at most `POLL_COST_SHARE` of a core, and at most `MAX_POLL_S`."""
+    costs at most `POLL_COST_SHARE` of a core, and at most `MAX_POLL_S` (and a quarter of
+    `liveness.stale_after_s`, so that its claims' heartbeats stay fresh)."""
     if staked:
         return POLL_S
-    return min(MAX_POLL_S, max(POLL_S, step_s / POLL_COST_SHARE))
+    longest = min(MAX_POLL_S, stale_after_s() / 4)  # each poll refreshes the claims' heartbeat
+    return min(longest, max(POLL_S, step_s / POLL_COST_SHARE))
 
 
 class _Driver:

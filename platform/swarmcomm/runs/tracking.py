@@ -29,6 +29,11 @@ from mlflow.tracking import MlflowClient
 import swarmcomm
 from swarmcomm.learn.devices import PLACEMENT_FIELDS
 from swarmcomm.runs.paths import results_dir
+from swarmcomm.runs.patience import (
+    PatientClient,
+    is_remote,
+    shorten_mlflow_retries,
+)
 
 DEFAULT_EXPERIMENT = "swarmcomm"
 CHECKPOINT_DIR = "checkpoints"
@@ -50,11 +55,15 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     """A client on the tracking store; the local sqlite store is created when missing.
 
     Any number of processes may open a new sqlite store at once: they take turns (`store_lock`),
-    so one creates its schema and the others find it made.
+    so one creates its schema and the others find it made. Every call of a client on a remote
+    store (an MLflow server, a database) waits out an outage of it (`swarmcomm.runs.patience`;
+    the commands check such a URI answers when they start).
     """
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
     # Reading a small record or checkpoint needs no progress bar on stderr.
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    # nor a "View run at" line for every run a tracking server ends.
+    os.environ.setdefault("MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT", "true")
     uri = tracking_uri or default_tracking_uri()
     path = sqlite_path(uri)
     if path is not None:
@@ -63,8 +72,10 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
             client = _open_sqlite(uri, path)
             rebase_artifacts(path)
             return client
+    if is_remote(uri):
+        shorten_mlflow_retries()
     try:
-        return MlflowClient(tracking_uri=uri)
+        return (PatientClient if is_remote(uri) else MlflowClient)(tracking_uri=uri)
     except MlflowException as error:  # e.g. an unknown scheme: a user's typo, not a crash
         reason = error.message.strip().split(". ")[0]
         if "unsupported URI" in reason:

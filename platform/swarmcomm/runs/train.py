@@ -1,7 +1,8 @@
 """One training run end to end: a Trainer driven to its budget, recorded in MLflow."""
 
+import contextlib
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from mlflow.tracking import MlflowClient
 
@@ -148,6 +149,57 @@ def resume(
     return run_id
 
 
+def train_together(
+    configs: list[TrainConfig],
+    tracking_uri: str | None,
+    experiment: str,
+    tags: list[dict[str, str]],
+    each_round: Callable[[int, list[dict[str, float]]], None],
+    on_start: Callable[[list[str]], None] | None = None,
+) -> list[str]:
+    """Train several configs (seeds of one setting, say) in lockstep, one run each; returns
+    their run ids.
+
+    Every round runs one iteration of each, then calls ``each_round(iteration, metrics)`` with
+    the round's metrics of every run (in ``configs`` order); it may raise `StopTraining` to end
+    them all, KILLED (a pruned trial). Runs with fewer iterations drop out when done.
+    ``on_start`` gets the run ids once every run is recorded.
+    """
+    client = open_store(tracking_uri)
+    for config in configs:
+        planned_backend(config)
+    recorders = [
+        _start_run(client, config, experiment, run_tags, None)
+        for config, run_tags in zip(configs, tags, strict=True)
+    ]
+    if on_start:
+        on_start([recorder.run_id for recorder in recorders])
+    drives = [
+        _driving(lambda c=config: Trainer(c), recorder, [], None)
+        for config, recorder in zip(configs, recorders, strict=True)
+    ]
+    live = list(drives)
+    iteration = 0
+    while live:
+        iteration += 1
+        metrics = []
+        try:
+            for drive in list(live):
+                try:
+                    metrics.append(next(drive))
+                except StopIteration:
+                    live.remove(drive)
+            if metrics:
+                each_round(iteration, metrics)
+        except BaseException as error:  # a pruned round, or one run's failure: end the others
+            why = error if isinstance(error, StopTraining) else f"a run beside it failed: {error}"
+            for drive in live:
+                with contextlib.suppress(StopTraining, StopIteration, ValueError):
+                    drive.throw(StopTraining(str(why)))
+            raise
+    return [recorder.run_id for recorder in recorders]
+
+
 def _drive(
     make_trainer: Callable[[], Trainer],
     recorder: RunRecorder,
@@ -161,6 +213,20 @@ def _drive(
     ``logged_through``: iterations up to this one are in the store already (not logged again).
     ``log`` receives a line saying which update backend trains the run, and why.
     """
+    for _ in _driving(make_trainer, recorder, curve, progress, logged_through, log):
+        pass
+
+
+def _driving(
+    make_trainer: Callable[[], Trainer],
+    recorder: RunRecorder,
+    curve: list[dict],
+    progress: Progress | None,
+    logged_through: int = 0,
+    log: Callable[[str], None] | None = None,
+) -> Iterator[dict[str, float]]:
+    """`_drive` one iteration at a time: yields each iteration's metrics once they are logged
+    (and checkpointed); `StopTraining` thrown into it ends the run KILLED."""
     try:
         trainer = make_trainer()
         trainer.stop_point = stopping.check  # a signal stops an iteration at its next safe point
@@ -188,6 +254,7 @@ def _drive(
             if last or trainer.iteration % config.checkpoint_every == 0:
                 recorder.log_checkpoint({**trainer.state_dict(), "curve": curve}, trainer.iteration)
             stopping.check()  # a signal during the writes above stops it here
+            yield metrics
         recorder.log_csv(curve, "curve.csv")
     except stopping.SignalStop as error:
         recorder.set_tags(
@@ -200,6 +267,10 @@ def _drive(
         raise
     except StopTraining as error:
         recorder.set_tags({"stop_reason": str(error)})
+        recorder.finish("KILLED")
+        raise
+    except GeneratorExit:  # abandoned unfinished (`train_together` ends its runs first)
+        recorder.set_tags({"stop_reason": "abandoned before its last iteration"})
         recorder.finish("KILLED")
         raise
     except BaseException as error:

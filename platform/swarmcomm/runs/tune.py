@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 from optuna.storages.journal import JournalFileBackend, JournalStorage
+from scipy.stats import trim_mean
 
 from swarmcomm.learn import TrainConfig, budget
 from swarmcomm.runs import stopping
@@ -49,6 +50,21 @@ def open_storage(storage: str | None):
     return JournalStorage(JournalFileBackend(target))
 
 
+def locate_study(name: str, storage: str | None) -> tuple[str, int]:
+    """The storage (URL or journal file path, as optuna-dashboard takes it) that holds the study
+    ``name``, and the study's id there; a one-line ``ValueError`` when it holds no such study."""
+    target = storage or default_storage()
+    if "://" not in target and not Path(target).is_file():
+        raise ValueError(f"no Optuna journal at {target} (run `platform tune` first, or --storage)")
+    opened = optuna.storages.get_storage(open_storage(target))
+    try:
+        return target, opened.get_study_id_from_name(name)
+    except KeyError:
+        names = sorted(s.study_name for s in opened.get_all_studies())
+        known = ", ".join(names) if names else "none"
+        raise ValueError(f"no study {name!r} in {target} (studies there: {known})") from None
+
+
 def suggest(trial: optuna.Trial) -> dict:
     """The search space: TRPO step size, discounting, value learning rate, batch, widths."""
     episodes = trial.suggest_categorical("episodes_per_iter", [8, 16, 32])
@@ -68,29 +84,59 @@ class Pruned(runs_train.StopTraining):
     """Raised from the progress callback to stop a trial that the pruner gave up on."""
 
 
-def _objective(base: dict, tracking_uri: str, study_name: str, parent_run_id: str):
+SCORE_TAIL = 3  # a seed's score: the mean return of its last this many iterations
+
+
+def aggregate(values: list[float]) -> float:
+    """The score of several seeds: their interquartile mean (the mean of the middle half, as
+    rliable's IQM: `scipy.stats.trim_mean` at 25 %; the plain mean for fewer than 4 seeds)."""
+    return float(trim_mean(values, 0.25))
+
+
+def _objective(
+    base: dict, tracking_uri: str, study_name: str, parent_run_id: str, seeds_per_trial: int
+):
+    """A trial: its suggested config trained on seeds 0..K-1 in lockstep (the same seeds for
+    every trial, so trials differ by their parameters alone). Each round reports the IQM of the
+    seeds' current returns, which the pruner judges; the score is the IQM of the seeds'
+    last-3-iteration means. Each seed's run carries the trial's number and seed; the trial
+    lists its runs (user attribute ``mlflow_run_ids``)."""
+
     def objective(trial: optuna.Trial) -> float:
         config = TrainConfig().with_overrides(**{**base, **suggest(trial)})
-        returns: list[float] = []
+        configs = [config.with_overrides(seed=seed) for seed in range(seeds_per_trial)]
+        curves: list[list[float]] = [[] for _ in configs]
 
-        def progress(iteration: int, total: int, metrics: dict[str, float]) -> None:
-            returns.append(metrics["return_mean"])
-            trial.report(metrics["return_mean"], iteration)
+        def each_round(iteration: int, metrics: list[dict[str, float]]) -> None:
+            for curve, row in zip(curves, metrics, strict=True):
+                curve.append(row["return_mean"])
+            trial.report(aggregate([m["return_mean"] for m in metrics]), iteration)
             if trial.should_prune():
                 raise Pruned(f"pruned at iteration {iteration}")
 
-        tags = {
-            "kind": "trial",
-            "study": study_name,
-            "trial": str(trial.number),
-            "mlflow.parentRunId": parent_run_id,
-        }
+        tags = [
+            {
+                "kind": "trial",
+                "study": study_name,
+                "trial": str(trial.number),
+                "trial_seed": str(config.seed),
+                "mlflow.parentRunId": parent_run_id,
+            }
+            for config in configs
+        ]
+
+        def on_start(run_ids: list[str]) -> None:
+            trial.set_user_attr("mlflow_run_ids", run_ids)
+
         try:
-            runs_train.train(config, tracking_uri, TUNE_EXPERIMENT, progress, tags)
+            runs_train.train_together(
+                configs, tracking_uri, TUNE_EXPERIMENT, tags, each_round, on_start
+            )
         except Pruned:
             raise optuna.TrialPruned() from None
-        tail = returns[-3:]
-        return sum(tail) / len(tail)
+        finals = [float(np.mean(curve[-SCORE_TAIL:])) for curve in curves]
+        trial.set_user_attr("seed_scores", finals)
+        return aggregate(finals)
 
     return objective
 
@@ -115,6 +161,7 @@ def _work(
     tracking_uri: str,
     parent: str,
     seed: int,
+    seeds_per_trial: int = 1,
 ) -> None:
     study = optuna.load_study(
         study_name=study_name,
@@ -123,7 +170,7 @@ def _work(
         pruner=_pruner(),
     )
     study.optimize(
-        _objective(base, tracking_uri, study_name, parent),
+        _objective(base, tracking_uri, study_name, parent, seeds_per_trial),
         n_trials=trials,
         catch=(FloatingPointError,),
     )
@@ -176,9 +223,13 @@ def tune(
     budget_name: str = "quick",
     tracking_uri: str | None = None,
     device: str | None = None,
+    seeds_per_trial: int = 1,
 ) -> optuna.Study:
     """Run ``trials`` more trials of the study (created or resumed), over ``workers`` processes
-    (``device``: where they learn, default auto)."""
+    (``device``: where they learn, default auto); each trial trains ``seeds_per_trial`` seeds
+    and scores their IQM (`_objective`)."""
+    if seeds_per_trial < 1:
+        raise ValueError(f"seeds per trial: at least 1, not {seeds_per_trial}")
     base = {**budget(budget_name), "task": task, "protocol": protocol, "history": history}
     if device is not None:
         base["device"] = device
@@ -194,9 +245,10 @@ def tune(
         load_if_exists=True,
     )
     before = len(study.trials)
+    seeds = _seeds_of_study(study, seeds_per_trial)
     shares = [trials // workers + (1 if i < trials % workers else 0) for i in range(workers)]
     args = [
-        (storage, name, share, base, client.tracking_uri, parent, worker_seed(i, before))
+        (storage, name, share, base, client.tracking_uri, parent, worker_seed(i, before), seeds)
         for i, share in enumerate(shares)
         if share
     ]
@@ -211,6 +263,19 @@ def tune(
         raise
     client.set_terminated(parent, "FINISHED")
     return optuna.load_study(study_name=name, storage=open_storage(storage))
+
+
+def _seeds_of_study(study: optuna.Study, seeds_per_trial: int) -> int:
+    """A study's trials all score the same number of seeds: a resumed study keeps its own."""
+    recorded = study.user_attrs.get("seeds_per_trial", 1 if study.trials else None)
+    if recorded is None:
+        study.set_user_attr("seeds_per_trial", seeds_per_trial)
+    elif recorded != seeds_per_trial:
+        raise ValueError(
+            f"study {study.study_name!r} scores {recorded} seed(s) per trial, not "
+            f"{seeds_per_trial}: resume it with --seeds-per-trial {recorded}, or name a new one"
+        )
+    return seeds_per_trial
 
 
 def export_best(
