@@ -22,6 +22,7 @@ from swarmcomm.runs.sweep import (
     MAX_POLL_S,
     POLL_COST_SHARE,
     POLL_S,
+    SETTLE_POLL_S,
     _Driver,
     poll_interval,
     run_sweep,
@@ -360,7 +361,7 @@ def test_an_idle_launcher_polls_a_large_store_rarely_and_a_small_one_often():
     assert poll_interval(0.01, staked=[]) == POLL_S  # a small store: as before
     assert poll_interval(0.3, staked=[]) == pytest.approx(0.3 / POLL_COST_SHARE)  # ~12 s
     assert poll_interval(5.0, staked=[]) == MAX_POLL_S
-    assert poll_interval(0.3, staked=["key"]) == POLL_S  # a claim awaits its second read
+    assert poll_interval(0.3, staked=["key"]) == SETTLE_POLL_S  # a claim awaits its second read
 
 
 def test_a_waiting_launcher_wakes_when_its_worker_ends_a_cell_or_a_signal_asks_to_stop():

@@ -44,6 +44,7 @@ from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
 from swarmcomm.runs.tracking import open_store
 
 POLL_S = 2.0  # the shortest wait between two polls of the store
+SETTLE_POLL_S = 0.5  # the wait while a claim awaits its second read (two launchers met)
 MAX_POLL_S = 30.0  # the longest, and at most a quarter of the heartbeat timeout
 POLL_COST_SHARE = 0.025  # at most this share of a core on polling an idle sweep
 WAKE_S = 0.2  # how often a waiting launcher looks at its workers and for a stop signal
@@ -99,12 +100,12 @@ def run_sweep(
 
 
 def poll_interval(step_s: float, staked: list[str]) -> float:
-    """Seconds until the next poll: `POLL_S` while a claim awaits its second read; otherwise long
-    enough that a poll of a large store (reading every cell's runs: 0.3 s for a few hundred)
-    costs at most `POLL_COST_SHARE` of a core, and at most `MAX_POLL_S` (and a quarter of
-    `liveness.stale_after_s`, so that its claims' heartbeats stay fresh)."""
+    """Seconds until the next poll: `SETTLE_POLL_S` while a claim awaits its second read;
+    otherwise long enough that a poll of a large store (reading every cell's runs: 0.3 s for a
+    few hundred) costs at most `POLL_COST_SHARE` of a core, and at most `MAX_POLL_S` (and a
+    quarter of `liveness.stale_after_s`, so that its claims' heartbeats stay fresh)."""
     if staked:
-        return POLL_S
+        return SETTLE_POLL_S
     longest = min(MAX_POLL_S, stale_after_s() / 4)  # each poll refreshes the claims' heartbeat
     return min(longest, max(POLL_S, step_s / POLL_COST_SHARE))
 
