@@ -107,6 +107,7 @@ class MlflowServer:
     host: str
     port: int
     process: subprocess.Popen | None = None
+    flags: tuple[str, ...] = ()
 
     @property
     def uri(self) -> str:
@@ -115,7 +116,7 @@ class MlflowServer:
     def start(self) -> None:
         command = [sys.executable, "-m", "swarmcomm.cli", "ui", "--tracking-uri", self.backend_uri]
         command += ["--artifacts-destination", str(self.root / "mlartifacts")]
-        command += ["--host", "0.0.0.0", "--port", str(self.port)]
+        command += ["--host", "0.0.0.0", "--port", str(self.port), *self.flags]
         self.process = subprocess.Popen(
             command,
             cwd=self.root,
@@ -173,11 +174,13 @@ def answers(uri: str) -> bool:
 
 
 @contextlib.contextmanager
-def mlflow_server(backend_uri: str, root: Path, host: str = "127.0.0.1") -> Iterator[MlflowServer]:
-    """An MLflow tracking server on ``backend_uri`` (artifacts under ``root``), reached at
-    ``host`` (it listens on every address); stopped after."""
+def mlflow_server(
+    backend_uri: str, root: Path, host: str = "127.0.0.1", flags: tuple[str, ...] = ()
+) -> Iterator[MlflowServer]:
+    """An MLflow tracking server on ``backend_uri`` (artifacts under ``root``; more ``platform
+    ui`` flags), reached at ``host`` (it listens on every address); stopped after."""
     root.mkdir(parents=True, exist_ok=True)
-    server = MlflowServer(backend_uri, root, host, free_port())
+    server = MlflowServer(backend_uri, root, host, free_port(), flags=flags)
     server.start()
     try:
         yield server

@@ -3,6 +3,7 @@
 import threading
 import time
 
+import pytest
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
@@ -11,7 +12,7 @@ from helpers import free_port
 from swarmcomm.cli import main
 from swarmcomm.runs import patience
 from swarmcomm.runs.liveness import HEARTBEAT_TAG, HOST_TAG, PID_TAG, holder_alive, stale_after_s
-from swarmcomm.runs.patience import Outage, PatientClient, away_reason
+from swarmcomm.runs.patience import Outage, PatientClient, away_reason, check_reachable
 from swarmcomm.runs.tracking import open_store
 
 
@@ -88,3 +89,14 @@ def test_an_unreachable_tracking_uri_fails_at_once_in_one_line(capsys):
         err = capsys.readouterr().err.strip()
         assert err.startswith(f"platform status: error: tracking URI {uri} cannot be reached")
         assert why in err and "\n" not in err
+
+
+def test_a_server_that_refuses_the_name_it_is_reached_by_is_said_so(tmp_path):
+    """MLflow's server answers only to the names it allows (``platform ui --allowed-hosts``): a
+    URI with another name fails in one line that says which flag lets it in."""
+    backend = f"sqlite:///{tmp_path / 'server.db'}"
+    allowed = ("--allowed-hosts", "localhost,localhost:*")
+    with mlflow_server(backend, tmp_path / "server", flags=allowed) as server:
+        check_reachable(f"http://localhost:{server.port}")
+        with pytest.raises(ValueError, match=r"--allowed-hosts 127\.0\.0\.1,127\.0\.0\.1:\*"):
+            check_reachable(f"http://127.0.0.1:{server.port}")

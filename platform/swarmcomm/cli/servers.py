@@ -20,6 +20,12 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
         help="where the runs' artifacts go when clients send them through this server (a "
         "tracking server for several hosts; default: ./mlartifacts)",
     )
+    ui.add_argument(
+        "--allowed-hosts",
+        metavar="NAMES",
+        help="host names clients may reach this server by, comma-separated, e.g. "
+        "'mlflow.lab,mlflow.lab:*' (default: loopback and private addresses only)",
+    )
     add_tracking_uri(ui)
     ui.set_defaults(func=run_ui)
 
@@ -57,6 +63,8 @@ def run_ui(args: argparse.Namespace) -> int:
     ]
     if args.artifacts_destination:
         command += ["--artifacts-destination", args.artifacts_destination]
+    if args.allowed_hosts:
+        command += ["--allowed-hosts", args.allowed_hosts]
     # A browser of runs needs no background job workers.
     env = {**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     print(f"MLflow UI on http://{args.host}:{args.port} (store {uri}); Ctrl-C stops it", flush=True)

@@ -229,7 +229,13 @@ def _http_unreachable(uri: str, timeout_s: float) -> str | None:
     try:
         with urllib.request.urlopen(probe, timeout=timeout_s):
             return None
-    except urllib.error.HTTPError:  # it answers: a server, if perhaps not MLflow's
+    except urllib.error.HTTPError as error:  # it answers: a server, if perhaps not MLflow's
+        if error.code == 403 and b"Invalid Host header" in error.read():
+            name = urllib.parse.urlsplit(uri).netloc
+            return (
+                f"the server refuses to be reached as {name} (start it with "
+                f"`platform ui ... --allowed-hosts {name.split(':')[0]},{name.split(':')[0]}:*`)"
+            )
         return None
     except urllib.error.URLError as error:
         reason = error.reason
