@@ -2,9 +2,9 @@
 #   docker build -t swarmcomm .
 #   docker run --rm --init -v "$PWD/results:/results" swarmcomm sweep smoke
 # /results is the store (MLflow database, artifacts, exports, demos): mount a folder there.
-# The working directory /opt/swarmcomm is laid out as a clone, so the README's paths work:
+# The working directory /opt/swarmcomm is laid out as a clone, so the documented paths work:
 # results/policies (the shipped policies) and results/reference (the runs behind the report).
-# bash container/check builds this image and runs the README's container commands.
+# bash container/check builds this image and runs the documented container commands.
 ARG BASE_IMAGE=python:3.11-slim
 FROM $BASE_IMAGE
 

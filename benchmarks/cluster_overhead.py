@@ -2,7 +2,7 @@
 launchers; wall time, and what the claims and bookkeeping cost each cell.
 
 Starts its own PostgreSQL server and MLflow server (``platform ui --tracking-uri
-postgresql://...``, as the README's "Scaling out" does), then trains ``--cells`` cells (the smoke
+postgresql://...``, as docs/guides/cluster.md does), then trains ``--cells`` cells (the smoke
 budget with ``--iterations`` iterations of ``--episode-steps`` steps) with one launcher of one
 worker, and again in a fresh database with two launchers of one worker each. Per cell:
 

@@ -9,7 +9,7 @@ critic, input standardization), it trains ``--iterations`` at the default batch 
 seed and prints one line: a SHA-256 over every iteration's metrics (less the timings) and the
 final parameters of the policy and the value network, with the last iteration's return. A
 change whose lines all match changes no float of training; one that alters any needs the
-equivalence experiment of README, "Speed".
+equivalence experiment of docs/performance.md.
 """
 
 import argparse

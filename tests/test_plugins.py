@@ -21,6 +21,7 @@ from swarmcomm.sim.scene import Scene
 from swarmcomm.tasks import TASKS, Metric, TaskBase, register_task
 
 EXAMPLE = Path(__file__).parent / "plugins" / "swarmcomm-gather"
+SWEEP_EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "examples"
 
 
 def test_the_installed_entry_points_are_read_once_per_process(monkeypatch):
@@ -114,23 +115,8 @@ def test_an_installed_plugin_is_listed_swept_in_fresh_workers_and_drawn(plugin_e
 
 @pytest.mark.slow
 def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path):
-    (tmp_path / "spread_task.py").write_text(
-        "import numpy as np\n"
-        "from swarmcomm.tasks import Metric, TaskBase, register_task\n\n"
-        "@register_task\n"
-        "class Spread(TaskBase):\n"
-        "    name = 'spread'\n"
-        "    description = 'spread out: reward the mean distance to the centre'\n"
-        "    metrics = (Metric('spread', 'mean distance to the centre (m)'),)\n\n"
-        "    def reward(self, scene, radius):\n"
-        "        centre = scene.positions.mean(axis=1, keepdims=True)\n"
-        "        spread = np.linalg.norm(scene.positions - centre, axis=-1).mean(axis=1)\n"
-        "        return spread, {'spread': spread}\n"
-    )
-    (tmp_path / "spread.toml").write_text(
-        'imports = ["spread_task"]\nbudget = "smoke"\nseeds = 1\n'
-        '[grid]\ntask = ["spread"]\nprotocol = ["2d"]\nhistory = [2]\n'
-    )
+    for name in ("spread_task.py", "spread.toml"):  # the sweep tutorial's example
+        shutil.copy(SWEEP_EXAMPLE / name, tmp_path / name)
     env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
     uri = f"sqlite:///{tmp_path / 'store.db'}"
     swept = platform(
@@ -144,7 +130,7 @@ def test_an_experiment_file_imports_a_module_next_to_it_in_every_worker(tmp_path
         cwd=tmp_path.parent,
     )
     assert swept.returncode == 0, swept.stdout + swept.stderr
-    assert "1 finished, 0 failed of 1 cells" in swept.stdout
+    assert "4 finished, 0 failed of 4 cells" in swept.stdout
 
 
 def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_path):
@@ -160,7 +146,7 @@ def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_pa
     args = ["sweep", str(tmp_path / "mlp.toml"), "--workers", "1", "--tracking-uri", uri]
     swept = platform(env, *args, cwd=tmp_path.parent)
     assert swept.returncode == 0, swept.stdout + swept.stderr
-    assert "1 finished, 0 failed of 1 cells" in swept.stdout
+    assert "4 finished, 0 failed of 4 cells" in swept.stdout
     client = open_store(uri)
     (run,) = client.search_runs(
         [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'cell'"

@@ -459,33 +459,16 @@ def test_a_supplement_that_trains_a_panel_longer_gets_that_panels_claims_under_i
     }
 
 
-OTHER_PAPER = """
-from swarmcomm.analysis import check_supplement_claims
-from swarmcomm.analysis.claims import Claim
-from swarmcomm.reproduce import ReportSpec
-
-
-def sensor_forms_no_edges(finals):
-    returns = finals("return_mean")
-    sensor = returns[returns.variant == "sensor"]["value"]
-    verdict = "supported" if (sensor <= 0).all() else "not supported"
-    return [Claim("smoke", "sensor alone earns nothing", verdict, f"{len(sensor)} seeds")]
-
-
-SPEC = ReportSpec(
-    sweep="smoke",
-    size_cells=(("smoke", "2d"),),
-    claims=sensor_forms_no_edges,
-    other_claims=check_supplement_claims,
-    template="# Another paper\\n\\nHand-written.\\n",
+# The report-spec tutorial's example (docs/tutorials/report.md shows this file).
+OTHER_PAPER = (
+    Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "examples" / "other_paper.py"
 )
-"""
 
 
 def test_another_papers_report_is_a_specification_run_by_the_same_pipeline(
     tmp_path, monkeypatch, capsys
 ):
-    (tmp_path / "other_paper.py").write_text(OTHER_PAPER)
+    shutil.copy(OTHER_PAPER, tmp_path / "other_paper.py")
     monkeypatch.chdir(tmp_path)  # the module lies in the working directory
     monkeypatch.setattr(sys, "path", list(sys.path))  # restored after: load_spec may add to it
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))

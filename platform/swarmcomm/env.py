@@ -324,7 +324,7 @@ def make_env(
     n_envs: int = 1,
     seed: int = 0,
     auto_reset: bool = True,
-    **params,
+    **params: object,
 ) -> SwarmEnv:
     """Create a batched swarm environment.
 
@@ -332,7 +332,7 @@ def make_env(
         task: a registered task's name, e.g. ``"edge"`` or ``"link"`` (`swarmcomm.tasks`).
         protocol: ``"sensor"``, ``"d"``, ``"b"``, ``"1d"``, ``"2d"`` or ``"2dsp"``.
         history: number of (action, observation) pairs per robot observation.
-        params: further `EnvConfig` fields (``radius``, ``arena_size``, ``substeps``, ...).
+        **params: further `EnvConfig` fields (``radius``, ``arena_size``, ``substeps``, ...).
     """
     allowed = {f.name for f in fields(EnvConfig)} - {
         "task",

@@ -51,8 +51,8 @@ def server(postgres, network, tmp_path):
 
 
 def sweep_on(host: Host, name: str, uri: str, root: Path, *flags: str) -> subprocess.Popen:
-    """The README's several-launchers command on ``host``: ``platform sweep NAME --tracking-uri
-    URI``, one worker; its output in ``ROOT/HOST.log``."""
+    """The cluster guide's several-launchers command (docs/guides/cluster.md) on ``host``:
+    ``platform sweep NAME --tracking-uri URI``, one worker; its output in ``ROOT/HOST.log``."""
     env = {
         **os.environ,
         "SWARMCOMM_RESULTS": str(root / host.name),  # each host its own disk

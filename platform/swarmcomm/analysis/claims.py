@@ -271,7 +271,9 @@ def check_claims(
     """The paper's claims that the recorded parts allow, as one Holm-corrected family.
 
     Args:
-        returns, edges, linked: `final_values` of ``return_mean``, ``edges``, ``linked``.
+        returns: `final_values` of ``return_mean``.
+        edges: `final_values` of ``edges`` (None: not recorded).
+        linked: `final_values` of ``linked`` (None: not recorded).
         random_edges: edges per step of random wheel commands' evaluated episodes.
         panels: part -> the paper's panel it is (``edge-history``, ``edge-obs``, ``link-obs``);
             default: each part present under the panel's own name.

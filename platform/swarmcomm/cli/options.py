@@ -164,6 +164,10 @@ def add_experiment(parser: argparse.ArgumentParser, default: str = "sweeps") -> 
 def add_budget(
     parser: argparse.ArgumentParser, default: str | None = None, help: str | None = None
 ) -> None:
+    if help is None:
+        help = "iterations and batch per run" + (
+            " (default: the file's)" if default is None else ""
+        )
     parser.add_argument("--budget", choices=list(BUDGETS), default=default, help=help)
 
 
@@ -200,7 +204,12 @@ def add_placement(parser: argparse.ArgumentParser, gpus_per_cell: bool = False) 
 def add_backend(parser: argparse.ArgumentParser) -> None:
     """Where a sweep's cells train: ``--workers``, ``--backend``, ``--ray-address``."""
     parser.add_argument("--workers", type=positive_int, help="parallel cells (default: cores)")
-    parser.add_argument("--backend", choices=["local", "ray"], default="local")
+    parser.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="local: worker processes on this machine; ray: tasks of a Ray cluster",
+    )
     parser.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray)")
     parser.add_argument(
         "--retries", type=non_negative_int, default=2, help="reruns of a failed cell"

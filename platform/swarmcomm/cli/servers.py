@@ -12,7 +12,7 @@ from swarmcomm.cli.serve import serve
 
 def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     ui = sub.add_parser("ui", help="the MLflow UI on the results store")
-    ui.add_argument("--port", type=int, default=5000)
+    ui.add_argument("--port", type=int, default=5000, help="the port it listens on")
     ui.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback only)")
     ui.add_argument(
         "--artifacts-destination",
@@ -30,7 +30,7 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     ui.set_defaults(func=run_ui)
 
     dashboard = sub.add_parser("dashboard", help="the Streamlit results dashboard")
-    dashboard.add_argument("--port", type=int, default=8501)
+    dashboard.add_argument("--port", type=int, default=8501, help="the port it listens on")
     dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
     add_tracking_uri(dashboard)
     dashboard.set_defaults(func=run_dashboard)

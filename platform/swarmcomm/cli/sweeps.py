@@ -20,7 +20,9 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     listing.set_defaults(func=run_list)
 
     sweep = sub.add_parser("sweep", help="train every cell of a named sweep (resumable)")
-    sweep.add_argument("name")
+    sweep.add_argument(
+        "name", help="a sweep's name (experiments/NAME.toml) or an experiment file's path"
+    )
     add_backend(sweep)
     add_sweep_selection(sweep)
     sweep.add_argument("--dry-run", action="store_true", help="list the cells, train nothing")
@@ -29,17 +31,27 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     sweep.set_defaults(func=run_sweep)
 
     status = sub.add_parser("status", help="the state of every cell of a sweep")
-    status.add_argument("name")
+    status.add_argument(
+        "name", help="a sweep's name (experiments/NAME.toml) or an experiment file's path"
+    )
     add_sweep_selection(status)
     add_store(status)
     status.set_defaults(func=run_status)
 
     export = sub.add_parser("export", help="paper-style figures and aggregated curves of a sweep")
-    export.add_argument("sweep")
     export.add_argument(
-        "--format", nargs="+", choices=["png", "svg", "csv"], default=["png", "csv"]
+        "sweep", help="a sweep's name (experiments/NAME.toml) or an experiment file's path"
     )
-    export.add_argument("--x", choices=["iteration", "env_steps"], default="iteration")
+    export.add_argument(
+        "--format",
+        nargs="+",
+        choices=["png", "svg", "csv"],
+        default=["png", "csv"],
+        help="figures (png, svg) and the aggregated curves (csv)",
+    )
+    export.add_argument(
+        "--x", choices=["iteration", "env_steps"], default="iteration", help="the x axis"
+    )
     export.add_argument("--out", help="folder (default: results/exports)")
     add_sweep_selection(export)
     add_store(export)

@@ -59,7 +59,9 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     evaluate.add_argument("--task", default="link", **one_of(tasks, "TASK", "for --controller"))
     evaluate.add_argument("--protocol", **one_of(protocols, "PROTOCOL", "for --controller"))
     evaluate.add_argument("--agents", default="5,10,20,40", help="comma-separated swarm sizes")
-    evaluate.add_argument("--episodes", type=positive_int, default=10)
+    evaluate.add_argument(
+        "--episodes", type=positive_int, default=10, help="episodes per swarm size"
+    )
     evaluate.add_argument("--seed", type=int, default=12345, help="placements of the episodes")
     add_tracking_uri(evaluate)
     evaluate.set_defaults(func=run_evaluate)
@@ -67,7 +69,7 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     export = sub.add_parser(
         "export-policy", help="write a run's final policy to a small file (+ a JSON description)"
     )
-    export.add_argument("run_id")
+    export.add_argument("run_id", help="the MLflow run whose final policy is written")
     export.add_argument("--out", required=True, help="e.g. results/policies/link-2dsp.pt")
     add_tracking_uri(export)
     export.set_defaults(func=run_export_policy)

@@ -15,12 +15,12 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     tune = sub.add_parser("tune", help="Optuna over the TRPO hyperparameters")
     tune.add_argument("task", **one_of(tasks, "task"))
     tune.add_argument("--protocol", required=True, **one_of(protocols, "PROTOCOL"))
-    tune.add_argument("--history", type=positive_int, default=2)
-    tune.add_argument("--trials", type=positive_int, default=20)
+    tune.add_argument("--history", type=positive_int, default=2, help="window length")
+    tune.add_argument("--trials", type=positive_int, default=20, help="trials this command runs")
     tune.add_argument(
         "--storage", help="Optuna storage URL or journal file (default: results/optuna-journal.log)"
     )
-    tune.add_argument("--workers", type=positive_int, default=1)
+    tune.add_argument("--workers", type=positive_int, default=1, help="trials at once")
     tune.add_argument(
         "--seeds-per-trial",
         type=positive_int,
@@ -45,7 +45,7 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     dashboard.add_argument(
         "--storage", help="its Optuna storage URL or journal file (default: as `platform tune`)"
     )
-    dashboard.add_argument("--port", type=int, default=8080)
+    dashboard.add_argument("--port", type=int, default=8080, help="the port it listens on")
     dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
     dashboard.set_defaults(func=run_dashboard)
 

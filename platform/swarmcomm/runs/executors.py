@@ -70,8 +70,9 @@ class RayExecutor:
         if not 0 <= gpus_per_cell <= 1:
             raise ValueError(f"gpus per cell must be in [0, 1], got {gpus_per_cell}")
         self.gpus_per_cell = gpus_per_cell
-        # Ray reads its auth mode when imported: a local Ray without token files (see the README
-        # for clusters). Set before the import or the client expects a token the GCS never made.
+        # Ray reads its auth mode when imported: a local Ray without token files (see
+        # docs/guides/cluster.md). Set before the import or the client expects a token the GCS
+        # never made.
         os.environ.setdefault("RAY_AUTH_MODE", "disabled")
         import ray
 
