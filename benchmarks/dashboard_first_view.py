@@ -8,6 +8,13 @@ opening the page until its table or chart is in the DOM: the first view (the ser
 script run, imports included, right after its health check) and a second visit.
 
     python benchmarks/dashboard_first_view.py [--runs 88] [--iterations 200]
+
+With ``--store DIR`` it serves an existing results folder instead (say, one filled by
+``platform import results/reference``: the 169 runs behind the report) and times the Sweeps
+page and the paper grid's Learning curves there:
+
+    SWARMCOMM_RESULTS=/tmp/reference platform import results/reference
+    python benchmarks/dashboard_first_view.py --store /tmp/reference
 """
 
 import argparse
@@ -78,14 +85,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=88)
     parser.add_argument("--iterations", type=int, default=200)
+    parser.add_argument("--store", type=Path, help="an existing results folder to serve")
     args = parser.parse_args()
     if CHROMIUM is None:
         sys.exit("needs chromium (apt-get install -y chromium)")
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        os.environ["SWARMCOMM_RESULTS"] = str(root / "results")
         os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
-        fill(root, args.runs, args.iterations)
+        if args.store:
+            os.environ["SWARMCOMM_RESULTS"] = str(args.store)
+            sweep, table_marker = "paper&budget=paper&seeds=8", "paper · paper · 8 seeds"
+        else:
+            os.environ["SWARMCOMM_RESULTS"] = str(root / "results")
+            fill(root, args.runs, args.iterations)
+            sweep, table_marker = "bench", "bench · paper"
         port = free_port()
         server = subprocess.Popen(
             [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)],
@@ -105,8 +118,8 @@ def main() -> None:
             print(f"server healthy after {time.perf_counter() - started:.1f} s")
             base = f"http://127.0.0.1:{port}"
             pages = [
-                ("Sweeps", f"{base}/?page=Sweeps", "bench · paper"),
-                ("Learning curves", f"{base}/?page=Learning+curves&sweep=bench", "js-plotly-plot"),
+                ("Sweeps", f"{base}/?page=Sweeps", table_marker),
+                ("Learning curves", f"{base}/?page=Learning+curves&sweep={sweep}", "plotly"),
             ]
             for visit in ("first view", "second visit"):
                 for name, url, marker in pages:

@@ -16,10 +16,10 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:  # the pages import `pickers`, whatever the working directory
     sys.path.insert(0, str(HERE))
 
-from pickers import client, tracking_uri  # noqa: E402
+from pickers import client, reference_runs, tracking_uri  # noqa: E402
 
 from swarmcomm.analysis import has_runs  # noqa: E402
-from swarmcomm.runs.archive import ArchiveError, archive_files, import_archive  # noqa: E402
+from swarmcomm.runs.archive import ArchiveError, import_archive  # noqa: E402
 from swarmcomm.runs.paths import reference_dir  # noqa: E402
 
 # title -> (file, url path); the titles are also what old ``?page=TITLE`` links name.
@@ -33,21 +33,26 @@ PAGES = {
 }
 
 
+def store_label(uri: str) -> str:
+    """A local store as the path of its database file; a server or database as its URI."""
+    if uri.startswith("sqlite:///"):
+        return uri.removeprefix("sqlite:///").split("?", 1)[0]
+    return uri
+
+
 def offer_reference(uri: str) -> None:
     """On an empty store, say how to load the committed reference results, with a button."""
     if has_runs(client(uri)):
         return
-    reference = reference_dir()
-    try:
-        runs = archive_files(reference).runs
-    except ArchiveError:
+    reference, runs = reference_dir(), reference_runs()
+    if not runs:
         return  # no reference archive next to this checkout
     st.info(
-        f"This store holds no runs yet. The {len(runs)} runs behind REPRODUCTION.md are "
+        f"This store holds no runs yet. The {runs} runs behind REPRODUCTION.md are "
         f"archived in `{reference}`: load them with `platform import {reference}`, or here."
     )
     if st.button("Import the reference results", key="import_reference"):
-        with st.spinner(f"importing {len(runs)} runs ..."):
+        with st.spinner(f"importing {runs} runs ..."):
             try:
                 report = import_archive(client(uri), reference)
             except ArchiveError as error:
@@ -72,7 +77,7 @@ def main() -> None:
         st.switch_page(pages[old_link], query_params=rest)
     st.sidebar.title("swarmcomm")
     uri = tracking_uri()
-    st.sidebar.caption(f"store: {client(uri).tracking_uri}")
+    st.sidebar.caption(f"store: {store_label(client(uri).tracking_uri)}")
     offer_reference(uri)
     current.run()
 

@@ -10,7 +10,9 @@ import os
 import pandas as pd
 import streamlit as st
 
-from swarmcomm.analysis import HistoryCache, recorded_sweeps, sweep_runs
+from swarmcomm.analysis import HistoryCache, has_runs, recorded_sweeps, sweep_runs
+from swarmcomm.runs.archive import ArchiveError, archive_files
+from swarmcomm.runs.paths import reference_dir
 from swarmcomm.runs.registry import (
     ExperimentError,
     Sweep,
@@ -79,15 +81,23 @@ def metric_label(metric: Metric | None) -> str:
     return f"{metric.name}: {metric.description} ({arrow})"
 
 
+def reference_runs() -> int:
+    """How many runs the reference archive beside this checkout holds (0: none there)."""
+    try:
+        return len(archive_files(reference_dir()).runs)
+    except ArchiveError:
+        return 0
+
+
 def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The sweep's runs and their curve metrics; finished runs' histories are read only once."""
     runs = sweep_runs(client(uri), sweep)
     return runs, history_cache(uri).histories(runs)
 
 
-def live_every(runs: pd.DataFrame, key: str) -> float | None:
+def live_every(running: bool, key: str) -> float | None:
     """While cells run, a toggle (on by default) refreshes the page every few seconds."""
-    if not (runs["status"] == "RUNNING").any():
+    if not running:
         return None
     live = st.toggle(f"live: refresh every {LIVE_EVERY_S:.0f} s while cells run", True, key=key)
     return LIVE_EVERY_S if live else None
@@ -95,12 +105,14 @@ def live_every(runs: pd.DataFrame, key: str) -> float | None:
 
 def wanted_label(options: dict[str, Sweep]) -> str | None:
     """The option a link asks for: ``?sweep=paper&budget=quick&seeds=8`` (budget and seeds
-    optional); without one, the latest ``paper`` sweep run, else the latest sweep run."""
+    optional); without one, the latest ``paper`` sweep run, else the latest sweep run, else
+    (nothing run yet) the paper's grid."""
     params = st.query_params
     if "sweep" not in params:
         recorded = [label for label in options if not label.endswith(NOT_RUN)]
         papers = [label for label in recorded if options[label].name == "paper"]
-        return next(iter(papers + recorded), None)
+        unrun_paper = [label for label in options if options[label].name == "paper"]
+        return next(iter(papers + recorded + unrun_paper), None)
     name = params["sweep"]
     matches = [
         label
@@ -130,26 +142,34 @@ def chosen_sweep(uri: str, key: str) -> tuple[Sweep, pd.DataFrame, pd.DataFrame]
         return None
     runs, histories = load(uri, sweep)
     if runs["run_id"].isna().all():
-        no_runs_message(sweep.name)
+        no_runs_message(uri, sweep.name)
         return None
     return sweep, runs, histories
 
 
-def no_runs_message(sweep_name: str) -> None:
+def no_runs_message(uri: str, sweep_name: str) -> None:
+    """What to do next: on an empty store beside the reference archive, import it (the box
+    above); otherwise, train the sweep."""
+    if not has_runs(client(uri)) and reference_runs():
+        st.info("Nothing to show yet: import the reference results (above) to see this page.")
+        return
     st.info(
         f"No runs recorded for sweep **{sweep_name}** yet. Start it with "
         f"`platform sweep {sweep_name}` (or try `platform sweep smoke`)."
     )
 
 
-def pick_run(uri: str, page: str, **selectbox) -> str | None:
-    """A run of the sweep picked on this page (its id), or None (and a message)."""
+def pick_run(uri: str, page: str, preferred: str | None = None, **selectbox) -> str | None:
+    """A run of the sweep picked on this page (its id; ``preferred``, a run id, first when it
+    is one of the sweep's), or None (and a message)."""
     chosen = chosen_sweep(uri, f"{page}_sweep")
     if chosen is None:
         return None
     runs = chosen[1].dropna(subset=["run_id"]).drop_duplicates("run_id")
     labels = {run_label(r): r.run_id for r in runs.itertuples()}
-    return labels[st.selectbox("Run", list(labels), **selectbox)]
+    ids = list(labels.values())
+    index = ids.index(preferred) if preferred in ids else 0
+    return labels[st.selectbox("Run", list(labels), index=index, **selectbox)]
 
 
 def run_label(row) -> str:

@@ -4,7 +4,7 @@ import streamlit as st
 from pickers import chosen_sweep, live_every, load, metric_label, sweep_metrics, tracking_uri
 
 from swarmcomm.analysis import learning_curves
-from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure
+from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, return_label
 
 
 def show(uri: str) -> None:
@@ -22,7 +22,11 @@ def show(uri: str) -> None:
         format_func=lambda name: metric_label(declared.get(name)),
     )
     smoothing = c3.slider("smoothing (iterations)", 1, 25, 1)
-    every = live_every(runs, "live_curves")
+    if metric == "return_mean":
+        y_label = return_label(sweep)
+    else:  # a task metric: its description holds its unit
+        y_label = f"{declared[metric].description}, mean per step"
+    every = live_every(bool((runs["status"] == "RUNNING").any()), "live_curves")
 
     @st.fragment(run_every=every)
     def charts() -> None:
@@ -38,7 +42,7 @@ def show(uri: str) -> None:
                 curves[curves.part == part],
                 x,
                 PANEL_TITLES.get(part, part),
-                metric.replace("_", " "),
+                y_label,
             )
             column.plotly_chart(figure, width="stretch", key=f"curve-{part}")
         latest = int(histories["step"].max()) if len(histories) else 0

@@ -8,7 +8,7 @@ import streamlit as st
 from pickers import chosen_sweep, tracking_uri
 
 from swarmcomm.analysis import final_performance, final_values, learning_curves
-from swarmcomm.analysis.figures import save_panels
+from swarmcomm.analysis.figures import return_label, save_panels
 
 
 def show(uri: str) -> None:
@@ -27,7 +27,8 @@ def show(uri: str) -> None:
     )
     for suffix, mime in (("png", "image/png"), ("svg", "image/svg+xml")):
         with tempfile.TemporaryDirectory() as tmp:
-            data = save_panels(curves, Path(tmp) / f"{name}.{suffix}").read_bytes()
+            path = Path(tmp) / f"{name}.{suffix}"
+            data = save_panels(curves, path, y_label=return_label(sweep)).read_bytes()
         st.download_button(
             f"learning curves ({suffix.upper()})", data, file_name=f"{name}.{suffix}", mime=mime
         )

@@ -76,13 +76,13 @@ def show_metrics(uri: str, run_id: str, task: str | None, column) -> None:
     wide = history.pivot_table(index="step", columns="metric", values="value")
     for metric in [m for m in (*RUN_METRICS, *task_metrics) if m in wide]:
         column.caption(metric)
-        column.line_chart(wide[metric], height=160)
+        column.line_chart(wide[metric], height=180, x_label="iteration", y_label=metric)
     st.subheader("Diagnostics")
     columns = st.columns(2)
     shown = [(m, text) for m, text in DIAGNOSTICS if m in wide]
     for index, (metric, text) in enumerate(shown):
         columns[index % 2].caption(f"**{metric}**: {text}")
-        columns[index % 2].line_chart(wide[metric], height=160)
+        columns[index % 2].line_chart(wide[metric], height=180, x_label="iteration", y_label=metric)
 
 
 show(tracking_uri())

@@ -4,8 +4,36 @@ import pandas as pd
 import streamlit as st
 from pickers import choices, client, live_every, tracking_uri
 
-from swarmcomm.analysis import sweep_runs
+from swarmcomm.analysis import cell_runs_by_key, runs_of
 from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep
+
+STATES = ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
+ROW_PX, HEADER_PX = 35, 38  # st.dataframe's row and header heights: every row shown, none cut
+
+
+def sweep_table(uri: str) -> tuple[pd.DataFrame, bool]:
+    """One row per sweep (cells, unique cells, cells by state), from one search of the store;
+    and whether any cell is running."""
+    by_key = cell_runs_by_key(client(uri))
+    rows, running = [], False
+    for label, sweep in choices(uri).items():
+        runs = runs_of(sweep, by_key)
+        counts = runs.drop_duplicates("key")["status"].value_counts()
+        running = running or bool(counts.get("RUNNING", 0))
+        rows.append(
+            {
+                "sweep": label,
+                "cells": len(runs),
+                "unique": runs["key"].nunique(),
+                **{state.lower(): int(counts.get(state, 0)) for state in STATES},
+            }
+        )
+    for name in list_sweeps():
+        try:
+            load_sweep(name)
+        except ExperimentError as error:
+            rows.append({"sweep": name, "error": str(error)})
+    return pd.DataFrame(rows), running
 
 
 def show(uri: str) -> None:
@@ -15,33 +43,18 @@ def show(uri: str) -> None:
         "by name: their cells count as finished where another sweep trained them (edge-obs's "
         "in paper's)."
     )
-    options = choices(uri)
-    tables = {label: sweep_runs(client(uri), sweep) for label, sweep in options.items()}
-    every = live_every(pd.concat(tables.values()), "live_sweeps") if tables else None
+    placeholder = st.empty()
+    with placeholder, st.spinner("Reading the sweeps' cells from the store ..."):
+        rows, running = sweep_table(uri)
+    placeholder.empty()
+    every = live_every(running, "live_sweeps")
+    first = [rows]  # the fragment's first run shows the table just read; later runs re-read it
 
     @st.fragment(run_every=every)
     def table() -> None:
-        rows = []
-        for label, sweep in options.items():
-            runs = sweep_runs(client(uri), sweep)
-            counts = runs.drop_duplicates("key")["status"].value_counts()
-            rows.append(
-                {
-                    "sweep": label,
-                    "cells": len(runs),
-                    "unique": runs["key"].nunique(),
-                    **{
-                        s.lower(): int(counts.get(s, 0))
-                        for s in ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
-                    },
-                }
-            )
-        for name in list_sweeps():
-            try:
-                load_sweep(name)
-            except ExperimentError as error:
-                rows.append({"sweep": name, "error": str(error)})
-        st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
+        fresh = first.pop() if first else sweep_table(uri)[0]
+        height = HEADER_PX + ROW_PX * len(fresh) + 2
+        st.dataframe(fresh, hide_index=True, width="stretch", height=height)
 
     table()
 

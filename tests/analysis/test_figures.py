@@ -67,3 +67,17 @@ def test_exported_figures_use_the_same_colours(tmp_path):
     svg = save_panels(panels, tmp_path / "panels.svg").read_text()
     for variant in ("b", "2d", "2dsp"):
         assert variant_color(variant) in svg, variant
+
+
+def test_panels_side_by_side_share_their_plot_area_whatever_their_legends_and_titles():
+    """Plotly grows a margin to fit a legend or a title unless told not to: panels with 3 and
+    12 lines, or short and long titles, then had plot areas of different heights."""
+    few = curve_figure(curves("edge-history", ["h2", "h4", "h8"]), title="edge task")
+    arms = [f"arm{i}" for i in range(12)]
+    many = curve_figure(curves("link-ablations", arms), title="link task: " + "x" * 60 + " (m)")
+    for figure in (few, many):
+        assert figure.layout.margin.autoexpand is False
+        assert figure.layout.legend.orientation == "h" and figure.layout.legend.yanchor == "top"
+    assert few.layout.margin == many.layout.margin and few.layout.height == many.layout.height
+    assert many.layout.title.text.endswith("<br>(m)")  # a long title on two lines, whole
+    assert few.layout.title.text == "edge task"

@@ -1,11 +1,13 @@
 """Every dashboard page through streamlit.testing, on a store filled by a real smoke sweep."""
 
+import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from swarmcomm.analysis.figures import PANEL_TITLES
+from swarmcomm.analysis.figures import PANEL_TITLES, wrapped_title
 from swarmcomm.learn.devices import describe_device, resolve_device
 from swarmcomm.runs import train as runs_train
 from swarmcomm.runs.registry import load_sweep
@@ -100,11 +102,31 @@ def test_the_paper_panels_and_claims_appear_on_a_paper_shaped_sweep(
     charts = at.get("plotly_chart")
     assert len(charts) == 3
     for chart, part in zip(charts, ("edge-history", "edge-obs", "link-obs"), strict=True):
-        assert PANEL_TITLES[part] in chart.proto.spec
+        spec = json.loads(chart.proto.spec)
+        assert spec["layout"]["title"]["text"] == wrapped_title(PANEL_TITLES[part])
+        assert spec["layout"]["yaxis"]["title"]["text"] == "return per episode (50 steps)"
+
+
+def test_an_empty_store_beside_the_reference_says_one_next_step_with_the_paper_picked(
+    tmp_path, monkeypatch
+):
+    """This checkout's results/reference is the reference archive: importing it is the next
+    step (the box above every page), not training a sweep for hours."""
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    for page in [p for p in PAGES if p != "Sweeps"]:
+        at = open_page(page, None)
+        messages = [i.value for i in at.info]
+        assert any("import the reference results (above)" in m for m in messages), page
+        assert not any("platform sweep" in m for m in messages), page
+        if at.selectbox:
+            assert at.selectbox[0].value.startswith("paper · "), page
 
 
 def test_an_empty_store_shows_friendly_messages(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("SWARMCOMM_REFERENCE", str(tmp_path / "no-reference"))
+    at = open_page("Sweeps", None)  # the store as the path of its database, not a sqlite URI
+    assert [c.value for c in at.sidebar.caption] == [f"store: {tmp_path / 'results' / 'mlflow.db'}"]
     for page in PAGES:
         at = open_page(page, None if page == "Sweeps" else "smoke")
         if page != "Sweeps":
@@ -237,3 +259,46 @@ def test_an_empty_store_offers_the_reference_results_and_imports_them(
     replay = open_page("Replay")
     assert replay.get("imgs") or replay.get("image")
     assert replay.selectbox[2].options == ["last.pt"]  # the final policy, all an archive keeps
+
+
+POLICIES = Path(__file__).resolve().parents[2] / "results" / "policies"
+
+
+def shipped_return(name: str, seed: int) -> float:
+    """An episode's return of a shipped policy's mean actions, played outside the dashboard."""
+    from swarmcomm.env import SwarmEnv
+    from swarmcomm.learn.play import mean_actions, play
+    from swarmcomm.runs.policies import load_policy_file
+
+    config, policy = load_policy_file(POLICIES / name)
+    env = SwarmEnv(config.env_config(n_envs=1, seed=seed), auto_reset=False)
+    return float(play(env, mean_actions(policy), config.episode_steps).rewards.sum())
+
+
+def test_replay_of_a_shipped_policy_from_its_address_and_the_next_episode(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))  # no store needed
+    at = AppTest.from_file(APP, default_timeout=300)
+    at.query_params.update(page="Replay", policy="link-2dsp-r024.pt", seed="3")
+    at.run()
+    assert not at.exception, [e.message for e in at.exception]
+    assert at.selectbox(key="replay_policy").value == "link-2dsp-r024.pt"
+    assert at.number_input[0].value == 3
+    [shown] = [m for m in at.metric if m.label == "return of this episode"]
+    assert float(shown.value) == pytest.approx(shipped_return("link-2dsp-r024.pt", 3), abs=0.05)
+    at.button(key="replay_next").click().run()
+    assert at.number_input[0].value == 4
+    assert at.query_params["seed"] == ["4"] or at.query_params["seed"] == "4"
+
+
+def test_replay_shows_by_default_the_best_of_the_first_episodes(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    at = AppTest.from_file(APP, default_timeout=300)
+    at.query_params.update(page="Replay", policy="edge-2d.pt")
+    at.run()
+    assert not at.exception, [e.message for e in at.exception]
+    returns = [shipped_return("edge-2d.pt", seed) for seed in range(4)]
+    best = int(np.argmax(returns))
+    assert at.number_input[0].value == best
+    assert any("the one with the highest return" in c.value for c in at.caption)
+    [shown] = [m for m in at.metric if m.label == "return of this episode"]
+    assert float(shown.value) == pytest.approx(max(returns), abs=0.05)

@@ -136,6 +136,70 @@ def test_import_recreates_every_run_point_by_point(filled_store, archived, store
         assert copy.data.tags["mlflow.parentRunId"] == invocation.run_id
 
 
+def cell_name(run) -> str:
+    tags = run.data.tags
+    return f"{tags['sweep']}/{tags['variant']}/s{run.data.params['seed']} #{tags['run_key'][:6]}"
+
+
+def test_cell_runs_are_named_by_sweep_variant_and_seed_and_the_sweep_lasts_as_its_cells(
+    filled_store,
+):
+    client = client_for(filled_store)
+    runs = list(cell_runs(client).values())
+    names = [run.info.run_name for run in runs]
+    assert len(set(names)) == len(names) == 4
+    assert names == [cell_name(run) for run in runs]  # e.g. smoke/2d/s0 #3f2a91
+    [invocation] = recorded_invocations(client, SWEEP_EXPERIMENT, "smoke")
+    parent = client.get_run(invocation.run_id).info
+    assert parent.status == "FINISHED"
+    assert parent.end_time == max(run.info.end_time for run in runs)
+
+
+def rewrite_run_file(path: Path, change) -> None:
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    run = json.loads(members["run.json"])
+    change(run)
+    members["run.json"] = json.dumps(run).encode()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+
+
+def test_an_imported_sweep_ends_as_its_cells_did_and_its_cells_get_readable_names(
+    archived, tmp_path
+):
+    """An invocation archived while it ran (or after a stop) was imported KILLED after 0 ms,
+    and cells kept the names they were archived with (``edge-2d-h2-s0``, the same for every
+    sweep)."""
+    out = tmp_path / "archive"
+    shutil.copytree(archived, out)
+    [sweep_file] = (out / SWEEPS).iterdir()
+    record = json.loads(sweep_file.read_text())
+    record.update(status="RUNNING", end_time=None)
+    sweep_file.write_text(json.dumps(record))
+    for path in (out / RUNS).iterdir():
+        rewrite_run_file(path, lambda run: run.update(run_name="edge-2d-h2-s0"))
+
+    client = open_store_at(tmp_path / "whole")
+    import_archive(client, out)
+    copies = list(cell_runs(client).values())
+    assert [run.info.run_name for run in copies] == [cell_name(run) for run in copies]
+    [invocation] = recorded_invocations(client, SWEEP_EXPERIMENT, "smoke")
+    parent = client.get_run(invocation.run_id).info
+    assert parent.status == "FINISHED"
+    assert parent.end_time == max(run.info.end_time for run in copies) > parent.start_time
+
+    sorted((out / RUNS).iterdir())[0].unlink()  # a cell the archive does not hold
+    client = open_store_at(tmp_path / "partial")
+    import_archive(client, out)
+    [invocation] = recorded_invocations(client, SWEEP_EXPERIMENT, "smoke")
+    parent = client.get_run(invocation.run_id).info
+    assert parent.status == "KILLED"
+    ends = [run.info.end_time for run in cell_runs(client).values()]
+    assert parent.end_time == max(ends) > parent.start_time
+
+
 def test_importing_twice_changes_nothing(archived, store):
     client = client_for(store)
     assert main(["import", str(archived)]) == 0

@@ -3,10 +3,12 @@
 from swarmcomm.analysis.claims import Claim, check_claims, check_supplement_claims, paper_claims
 from swarmcomm.analysis.load import (
     HistoryCache,
+    cell_runs_by_key,
     curve_metrics,
     has_runs,
     metric_histories,
     recorded_sweeps,
+    runs_of,
     sweep_runs,
 )
 from swarmcomm.analysis.runs import (
@@ -51,4 +53,6 @@ __all__ = [
     "paper_claims",
     "recorded_sweeps",
     "sweep_runs",
+    "cell_runs_by_key",
+    "runs_of",
 ]

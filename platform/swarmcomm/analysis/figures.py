@@ -72,10 +72,36 @@ PANEL_TITLES = {
 }
 
 
+RETURN_LABEL = "return per episode"
+TITLE_CHARS = 32  # a longer panel title is broken before its parenthesis, onto a second line
+# Fixed margins (px) that hold the title's two lines above and five legend rows below,
+# so that panels side by side have plot areas of one size whatever their titles and legends.
+MARGINS = {"l": 60, "r": 40, "t": 70, "b": 200, "autoexpand": False}
+
+
+def return_label(sweep) -> str:
+    """The y axis of a return curve: ``return per episode (500 steps)`` where the sweep's cells
+    (a `swarmcomm.runs.registry.Sweep`) share one episode length."""
+    steps = {cell.config.episode_steps for cell in sweep.cells}
+    return f"{RETURN_LABEL} ({steps.pop()} steps)" if len(steps) == 1 else RETURN_LABEL
+
+
+def wrapped_title(title: str) -> str:
+    """A long title on two lines (plotly does not wrap), broken before its last parenthesis."""
+    at = title.rfind(" (")
+    if len(title) <= TITLE_CHARS or at <= 0:
+        return title
+    return f"{title[:at]}<br>{title[at + 1 :]}"
+
+
 def curve_figure(
-    curves: pd.DataFrame, x: str = "iteration", title: str = "", y_label: str = "average return"
+    curves: pd.DataFrame, x: str = "iteration", title: str = "", y_label: str = RETURN_LABEL
 ) -> go.Figure:
-    """One line per variant with a filled mean +/- 1 std band; seeds counted in the legend."""
+    """One line per variant with a filled mean +/- 1 std band; seeds counted in the legend.
+
+    The title sits above the plot, left-aligned, the toolbar upright at the right edge (it
+    never covers the title), the legend in rows below; the margins are fixed (`MARGINS`), so
+    panels side by side line up."""
     figure = go.Figure()
     colors = figure_colors(list(dict.fromkeys(curves["variant"])))
     for variant, group in curves.groupby("variant", sort=False):
@@ -107,13 +133,13 @@ def curve_figure(
         )
     figure.update_layout(
         # left-aligned, and the toolbar set upright at the right edge: it never covers a title
-        title={"text": title, "x": 0.01, "xanchor": "left"},
+        title={"text": wrapped_title(title), "x": 0.01, "xanchor": "left", "y": 0.97},
         modebar={"orientation": "v"},
         xaxis_title=X_LABELS.get(x, x.replace("_", " ")),
         yaxis_title=y_label,
-        margin={"l": 40, "r": 40, "t": 50, "b": 40},
-        height=380,
-        legend={"orientation": "h", "y": -0.25},
+        margin=MARGINS,
+        height=540,
+        legend={"orientation": "h", "x": 0, "y": -0.22, "yanchor": "top"},
     )
     return figure
 
@@ -123,7 +149,9 @@ def _rgba(hex_color: str, alpha: float) -> str:
     return f"rgba({r},{g},{b},{alpha})"
 
 
-def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
+def save_panels(
+    curves: pd.DataFrame, path: Path, x: str = "iteration", y_label: str = RETURN_LABEL
+) -> Path:
     """The sweep's panels side by side (mean +/- 1 std) as PNG or SVG, by the file suffix."""
     import matplotlib
 
@@ -157,7 +185,7 @@ def save_panels(curves: pd.DataFrame, path: Path, x: str = "iteration") -> Path:
                 ax.plot(xs, edge, color=color, alpha=0.5, linewidth=0.5)
         ax.set_title(PANEL_TITLES.get(part, part), fontsize=10)
         ax.set_xlabel(X_LABELS.get(x, x.replace("_", " ")))
-        ax.set_ylabel("average return")
+        ax.set_ylabel(y_label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()

@@ -4,8 +4,11 @@ One search for the sweep's runs and one query for all their metric points (a sin
 on a local sqlite store; one history request per run and metric on a tracking server).
 """
 
+from dataclasses import dataclass
+
 import pandas as pd
 import sqlalchemy
+from mlflow.entities import Run
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
@@ -43,13 +46,102 @@ def sweep_runs(
     git_commit (of the code that trained it). Of several finished runs of one key (trained
     twice, in two stores later merged) the earliest is the cell's.
     """
+    return runs_of(sweep, cell_runs_by_key(client, experiment))
+
+
+@dataclass(frozen=True)
+class CellRun:
+    """What a sweep's table shows of a cell's run."""
+
+    run_id: str
+    status: str
+    start_time: int  # ms since the epoch
+    iteration: int
+    return_mean: float | None
+    git_commit: str | None
+
+
+def cell_runs_by_key(
+    client: MlflowClient, experiment: str = SWEEP_EXPERIMENT
+) -> dict[str, CellRun]:
+    """Run key -> the run that stands for that cell: its earliest finished run, else its latest
+    run. One read of the store, shared by the tables of several sweeps (`runs_of`).
+
+    A local (sqlite) store is read by one query of the few columns the tables show (MLflow's
+    search loads every param and tag of every run: seconds for the reference's 170 runs);
+    any other store by MLflow's search. Both give the same runs (`tests/analysis`)."""
     exp = client.get_experiment_by_name(experiment)
-    runs = search_all(client, [exp.experiment_id], "tags.kind = 'cell'") if exp else []
-    by_key: dict[str, object] = {}
-    for run in sorted(runs, key=lambda r: r.info.start_time):
-        key = run.data.tags.get("run_key")
-        if key and (key not in by_key or by_key[key].info.status != "FINISHED"):
+    if exp is None:
+        return {}
+    uri = client.tracking_uri
+    if uri.startswith("sqlite:"):
+        runs = _sqlite_cell_runs(uri, exp.experiment_id)
+    else:
+        runs = [_cell_run(r) for r in search_all(client, [exp.experiment_id], "tags.kind = 'cell'")]
+    by_key: dict[str, CellRun] = {}
+    for key, run in sorted(runs, key=lambda pair: pair[1].start_time):
+        if key and (key not in by_key or by_key[key].status != "FINISHED"):
             by_key[key] = run
+    return by_key
+
+
+def _cell_run(run: Run) -> tuple[str | None, CellRun]:
+    tags = run.data.tags
+    summary = CellRun(
+        run.info.run_id,
+        run.info.status,
+        run.info.start_time,
+        int(tags.get("iteration", 0)),
+        run.data.metrics.get("return_mean"),
+        tags.get("git_commit"),
+    )
+    return tags.get("run_key"), summary
+
+
+CELL_RUNS_SQL = """
+SELECT runs.run_uuid, runs.status, runs.start_time, tags.key, tags.value, latest.value
+FROM runs
+JOIN tags AS kind ON kind.run_uuid = runs.run_uuid AND kind.key = 'kind' AND kind.value = 'cell'
+LEFT JOIN tags ON tags.run_uuid = runs.run_uuid
+    AND tags.key IN ('run_key', 'iteration', 'git_commit')
+LEFT JOIN latest_metrics AS latest ON latest.run_uuid = runs.run_uuid
+    AND latest.key = 'return_mean'
+WHERE runs.experiment_id = :experiment AND runs.lifecycle_stage = 'active'
+"""
+
+
+def _sqlite_cell_runs(uri: str, experiment_id: str) -> list[tuple[str | None, CellRun]]:
+    engine = sqlalchemy.create_engine(uri.split("?")[0])
+    try:
+        with engine.connect() as connection:
+            rows = connection.execute(
+                sqlalchemy.text(CELL_RUNS_SQL), {"experiment": int(experiment_id)}
+            ).all()
+    finally:
+        engine.dispose()
+    fields: dict[str, dict] = {}
+    for run_id, status, start, key, value, latest in rows:
+        run = fields.setdefault(run_id, {"status": status, "start": start, "return": latest})
+        if key is not None:
+            run[key] = value
+    return [
+        (
+            run.get("run_key"),
+            CellRun(
+                run_id,
+                run["status"],
+                run["start"],
+                int(run.get("iteration", 0)),
+                run["return"],
+                run.get("git_commit"),
+            ),
+        )
+        for run_id, run in fields.items()
+    ]
+
+
+def runs_of(sweep: Sweep, by_key: dict[str, CellRun]) -> pd.DataFrame:
+    """`sweep_runs`'s table, from the store's cell runs read once (`cell_runs_by_key`)."""
     rows = []
     for cell in sweep.cells:
         run = by_key.get(cell.key)
@@ -59,11 +151,11 @@ def sweep_runs(
                 "variant": cell.variant,
                 "seed": cell.seed,
                 "key": cell.key,
-                "run_id": run.info.run_id if run else None,
-                "status": run.info.status if run else "PENDING",
-                "iteration": int(run.data.tags.get("iteration", 0)) if run else 0,
-                "return_mean": run.data.metrics.get("return_mean") if run else None,
-                "git_commit": run.data.tags.get("git_commit") if run else None,
+                "run_id": run.run_id if run else None,
+                "status": run.status if run else "PENDING",
+                "iteration": run.iteration if run else 0,
+                "return_mean": run.return_mean if run else None,
+                "git_commit": run.git_commit if run else None,
             }
         )
     return pd.DataFrame(rows, columns=RUN_COLUMNS)

@@ -105,6 +105,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
         "true",
         "--browser.gatherUsageStats",
         "false",
+        # no "Deploy" button, from the first view on: this app is local (also set by the app)
+        "--client.toolbarMode",
+        "minimal",
         "--",
         "--tracking-uri",
         uri,

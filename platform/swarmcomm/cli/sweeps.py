@@ -172,7 +172,7 @@ def run_export(args: argparse.Namespace) -> int:
         metric_histories,
         sweep_runs,
     )
-    from swarmcomm.analysis.figures import save_panels
+    from swarmcomm.analysis.figures import return_label, save_panels
     from swarmcomm.runs.tracking import open_store
 
     client = open_store(args.tracking_uri)
@@ -195,7 +195,8 @@ def run_export(args: argparse.Namespace) -> int:
             finals.to_csv(out / f"{sweep.name}-final.csv", index=False)
             written += [out / f"{sweep.name}-curves.csv", out / f"{sweep.name}-final.csv"]
         else:
-            written.append(save_panels(curves, out / f"{sweep.name}.{fmt}", args.x))
+            path = out / f"{sweep.name}.{fmt}"
+            written.append(save_panels(curves, path, args.x, return_label(sweep)))
     for path in written:
         print(path)
     return 0

@@ -37,6 +37,13 @@ class CellState:
     worker: str | None = None  # "HOST pid PID" of the process training it, while running
 
 
+def cell_run_name(sweep: str, variant: str, seed: int | str, key: str) -> str:
+    """A cell run's name in the MLflow browser, unique within a store and readable: the sweep
+    (part) and variant it belongs to, its seed, and the start of its run key (the same sweep at
+    another budget is another cell), e.g. ``edge-history/h2/s0 #3f2a91``."""
+    return f"{sweep}/{variant}/s{seed} #{key[:6]}"
+
+
 def cell_states(
     client: MlflowClient, experiment: str, cells: list[Cell], now: float | None = None
 ) -> dict[str, CellState]:

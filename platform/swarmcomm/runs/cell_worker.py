@@ -14,7 +14,7 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.learn import TrainConfig
 from swarmcomm.plugins import import_modules
 from swarmcomm.runs import stopping
-from swarmcomm.runs.cell_states import NEVER_STARTED_TAG, REASON_TAG, CellState
+from swarmcomm.runs.cell_states import NEVER_STARTED_TAG, REASON_TAG, CellState, cell_run_name
 from swarmcomm.runs.liveness import HEARTBEAT_TAG, holder_tags
 from swarmcomm.runs.stopping import STOPPED_BY_TAG
 from swarmcomm.runs.tracking import experiment_id, open_store
@@ -39,8 +39,11 @@ class CellJob:
 
 
 def cell_tags(job: CellJob) -> dict[str, str]:
-    """The tags that make a run the record of a cell (its key, sweep, variant, attempt)."""
+    """The tags that make a run the record of a cell (its key, sweep, variant, attempt), and
+    its name."""
+    seed = job.config.get("seed", 0)
     return {
+        "mlflow.runName": cell_run_name(job.sweep, job.variant, seed, job.key),
         "kind": "cell",
         "run_key": job.key,
         "sweep": job.sweep,
@@ -171,6 +174,8 @@ def record_failure(
         )
     tags = {**cell_tags(job), REASON_TAG: reason, NEVER_STARTED_TAG: "true"}
     exp_id = experiment_id(client, job.experiment)
-    run = client.create_run(exp_id, run_name=f"{job.variant}-failed", tags=tags)
+    name = f"{tags['mlflow.runName']} (failed to start)"
+    tags["mlflow.runName"] = name
+    run = client.create_run(exp_id, run_name=name, tags=tags)
     client.set_terminated(run.info.run_id, "FAILED")
     return CellState("failed", run.info.run_id, job.attempt, reason=reason, never_started=True)

@@ -19,7 +19,7 @@ from mlflow.tracking import MlflowClient
 from swarmcomm.learn import TrainConfig
 from swarmcomm.plugins import PluginError, import_modules
 from swarmcomm.runs.registry import Cell, Sweep, load_sweep, sweep_name
-from swarmcomm.runs.tracking import experiment_id
+from swarmcomm.runs.tracking import experiment_id, search_all
 
 RECORD = "invocation.json"
 
@@ -87,6 +87,38 @@ def record_invocation(client: MlflowClient, experiment: str, sweep: Sweep) -> st
     return run_id
 
 
+def settle_invocation(
+    client: MlflowClient,
+    experiment: str,
+    run_id: str,
+    keys: list[str],
+    otherwise: str | None = None,
+) -> bool:
+    """End a sweep's parent run as its cells (run ``keys``) stand, with its real duration.
+
+    When every cell has a FINISHED run, the parent ends FINISHED at the latest of those runs'
+    ends: from its first launch to its last cell, whichever launchers (or an archive's import)
+    brought the cells there. Otherwise it is left as it is, or, given ``otherwise`` (a status),
+    ended so at the latest end of any of its cells' runs. Returns whether every cell finished.
+    """
+    wanted = set(keys)
+    finished: dict[str, int] = {}
+    latest = client.get_run(run_id).info.start_time or 0
+    for run in search_all(client, [experiment_id(client, experiment)], "tags.kind = 'cell'"):
+        key, end = run.data.tags.get("run_key"), run.info.end_time
+        if key not in wanted or not end:
+            continue
+        latest = max(latest, end)
+        if run.info.status == "FINISHED":
+            finished[key] = max(finished.get(key, 0), end)
+    if len(finished) == len(wanted):
+        client.set_terminated(run_id, "FINISHED", end_time=latest)
+        return True
+    if otherwise is not None:
+        client.set_terminated(run_id, otherwise, end_time=latest)
+    return False
+
+
 def recorded_invocations(
     client: MlflowClient, experiment: str, name: str | None = None
 ) -> list[Invocation]:
@@ -103,10 +135,26 @@ def recorded_invocations(
             # A parent run from before invocations were recorded; or a second parent of one
             # invocation, made by a launcher that started at the same moment as another.
             continue
-        sweep = _read_record(client, run.info.run_id)
+        sweep = _recorded_sweep(client, run.info.run_id)
         if sweep is not None:
             found[ident] = Invocation(sweep, run.info.run_id, run.info.start_time)
     return list(found.values())
+
+
+# (tracking URI, parent run id) -> the sweep its record describes. A record is written once,
+# when its parent run is made, and never changed: each process reads it once (the dashboard
+# reads every invocation on each page).
+_RECORDS: dict[tuple[str, str], Sweep] = {}
+
+
+def _recorded_sweep(client: MlflowClient, run_id: str) -> Sweep | None:
+    key = (client.tracking_uri, run_id)
+    if key not in _RECORDS:
+        sweep = _read_record(client, run_id)
+        if sweep is None:  # not written yet, or unreadable here: asked again next time
+            return None
+        _RECORDS[key] = sweep
+    return _RECORDS[key]
 
 
 def _read_record(client: MlflowClient, run_id: str) -> Sweep | None:

@@ -37,7 +37,7 @@ from swarmcomm.runs.cell_states import (
 )
 from swarmcomm.runs.cell_worker import CellJob, record_failure, run_cell
 from swarmcomm.runs.claims import Claim, Claims
-from swarmcomm.runs.invocations import record_invocation
+from swarmcomm.runs.invocations import record_invocation, settle_invocation
 from swarmcomm.runs.liveness import stale_after_s
 from swarmcomm.runs.registry import Cell, Sweep, unique_cells
 from swarmcomm.runs.stopping import STOPPED_BY_TAG, SignalStop
@@ -95,7 +95,9 @@ def run_sweep(
         "finished" if s.status == "finished" else "failed"
         for s in cell_states(client, experiment, driver.cells).values()
     )
-    client.set_terminated(parent, "FINISHED" if final["failed"] == 0 else "FAILED")
+    keys = [cell.key for cell in driver.cells]
+    if final["failed"] or not settle_invocation(client, experiment, parent, keys):
+        client.set_terminated(parent, "FAILED")
     return final
 
 

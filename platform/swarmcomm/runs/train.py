@@ -62,7 +62,8 @@ def _start_run(
     on_start: Callable[[str], None] | None,
 ) -> RunRecorder:
     all_tags = {"run_key": run_key(config), **tags}
-    recorder = RunRecorder.start(client, experiment, config.to_dict(), run_name(config), all_tags)
+    name = all_tags.get("mlflow.runName", run_name(config))  # a sweep's cell names its own
+    recorder = RunRecorder.start(client, experiment, config.to_dict(), name, all_tags)
     if on_start:
         on_start(recorder.run_id)
     return recorder

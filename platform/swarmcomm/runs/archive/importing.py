@@ -20,8 +20,8 @@ from swarmcomm.runs.archive.files import (
     read_run_file,
 )
 from swarmcomm.runs.archive.writing import added_text, artifact_paths
-from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG
-from swarmcomm.runs.invocations import RECORD
+from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG, cell_run_name
+from swarmcomm.runs.invocations import RECORD, settle_invocation
 from swarmcomm.runs.tracking import (
     CHECKPOINT_DIR,
     experiment_id,
@@ -108,6 +108,12 @@ def import_archive(
             f"  ~ {record.key}  {record.run_name} (to resume from iteration "
             f"{checkpoint_iteration(record)})"
         )
+    for invocation in invocations:  # an archived sweep whose cells are all here has finished
+        if parent := parents.get(invocation.invocation):
+            keys = [cell["key"] for cell in invocation.record["cells"]]
+            created = invocation.invocation in report.invocations  # else the store's own
+            otherwise = "KILLED" if created else None  # stopped at its cells' last activity
+            settle_invocation(client, invocation.experiment, parent, keys, otherwise)
     return report
 
 
@@ -217,10 +223,10 @@ def _create_run(
     }
     if parent:
         tags["mlflow.parentRunId"] = parent
+    name = imported_name(record)
+    tags["mlflow.runName"] = name
     exp_id = experiment_id(client, record.experiment)
-    run = client.create_run(
-        exp_id, start_time=record.start_time, tags=tags, run_name=record.run_name or None
-    )
+    run = client.create_run(exp_id, start_time=record.start_time, tags=tags, run_name=name)
     run_id = run.info.run_id
     try:
         params = [Param(k, v) for k, v in sorted(record.params.items())]
@@ -233,6 +239,16 @@ def _create_run(
         client.delete_run(run_id)
         raise
     return run_id
+
+
+def imported_name(record: RunRecord) -> str | None:
+    """A cell run's name as this version names cells (`cell_run_name`), whatever name it was
+    archived with; other runs keep theirs."""
+    tags = record.tags
+    if tags.get("kind") != "cell" or not {"sweep", "variant"} <= tags.keys():
+        return record.run_name or None
+    seed = record.params.get("seed", tags.get("seed", "?"))
+    return cell_run_name(tags["sweep"], tags["variant"], seed, record.key)
 
 
 def _log_metrics(client: MlflowClient, run_id: str, metrics: dict[str, dict[str, list]]) -> None:
