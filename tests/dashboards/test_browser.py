@@ -147,3 +147,21 @@ def test_a_sweep_run_with_other_seeds_shows_its_seeds_in_the_legend(three_seed_s
             assert browser.seconds_until(url, "(n=3)", deadline_s=150) > 0  # not nan
         finally:
             browser.close()
+
+
+def test_a_replay_link_plays_a_shipped_policy_in_a_real_browser(tmp_path):
+    """`?policy=FILE&seed=N` opens Replay on that policy and episode, on any store (here an
+    empty one), with the episode's animation, its return and the next episode."""
+    from devtools import Browser
+
+    for url in serve_dashboard(tmp_path):
+        browser = Browser()
+        try:
+            page = f"{url}/replay?policy=link-2dsp-r024.pt&seed=3"
+            seconds, dom = browser.wait_for(page, "next episode", deadline_s=240)
+        finally:
+            browser.close()
+        assert seconds == seconds, "the episode never showed"
+        assert "link-2dsp-r024.pt" in dom and "return of this episode" in dom
+        assert "/media/" in dom  # the GIF, served by Streamlit's media endpoint
+        assert "Deploy" not in dom
