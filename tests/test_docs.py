@@ -51,3 +51,28 @@ def test_the_readmes_links_lead_to_files_of_the_repository():
 
 def test_the_readme_is_a_front_page():
     assert len((ROOT / "README.md").read_text().splitlines()) <= 250
+
+
+def test_the_tutorials_show_the_files_the_tests_run():
+    """Each tutorial includes its example by a snippet line (``--8<-- "path"``), so the page
+    shows the very file the tests run; a snippet line mangled (by a formatter, say) would
+    show as text instead."""
+    snippets = set()
+    for page in (ROOT / "docs" / "tutorials").glob("*.md"):
+        for line in page.read_text().splitlines():
+            if "8<" in line and "[start:" not in line and "[end:" not in line:
+                match = re.fullmatch(r'--8<-- "([^":]+)(:\w+)?"', line)
+                assert match, f"{page.name}: {line!r} is not a snippet line"
+                assert (ROOT / match.group(1)).is_file(), match.group(1)
+                snippets.add(match.group(1))
+    plugin = "tests/plugins/swarmcomm-gather/swarmcomm_gather/"
+    examples = "docs/tutorials/examples/"
+    assert snippets >= {
+        f"{plugin}gather.py",
+        f"{plugin}nearest.py",
+        f"{plugin}window_mlp.py",
+        f"{examples}spread.toml",
+        f"{examples}spread_task.py",
+        f"{examples}arms.toml",
+        f"{examples}other_paper.py",
+    }
