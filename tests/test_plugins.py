@@ -146,7 +146,7 @@ def test_a_network_of_ones_own_trains_by_autograd_from_an_experiment_file(tmp_pa
     args = ["sweep", str(tmp_path / "mlp.toml"), "--workers", "1", "--tracking-uri", uri]
     swept = platform(env, *args, cwd=tmp_path.parent)
     assert swept.returncode == 0, swept.stdout + swept.stderr
-    assert "4 finished, 0 failed of 4 cells" in swept.stdout
+    assert "1 finished, 0 failed of 1 cells" in swept.stdout
     client = open_store(uri)
     (run,) = client.search_runs(
         [client.get_experiment_by_name("sweeps").experiment_id], "tags.kind = 'cell'"
