@@ -28,8 +28,10 @@ def shipped_policies() -> dict[str, Path]:
     return {path.name: path for path in sorted(policies_dir().glob("*.pt"))}
 
 
+@st.cache_resource(show_spinner=False)
 def load(uri: str, source: tuple[str, str, str]):
-    """``(TrainConfig, policy)`` of ``("run", RUN_ID, CHECKPOINT)`` or ``("policy", NAME, "")``."""
+    """``(TrainConfig, policy)`` of ``("run", RUN_ID, CHECKPOINT)`` or ``("policy", NAME, "")``,
+    read once: the default episode's candidates and the replays all play the same policy."""
     kind, name, checkpoint = source
     if kind == "policy":
         from swarmcomm.runs.policies import load_policy_file

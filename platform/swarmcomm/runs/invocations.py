@@ -96,13 +96,13 @@ def settle_invocation(
 ) -> bool:
     """End a sweep's parent run as its cells (run ``keys``) stand, with its real duration.
 
-    When every cell has a FINISHED run, the parent ends FINISHED at the latest of those runs'
-    ends: from its first launch to its last cell, whichever launchers (or an archive's import)
-    brought the cells there. Otherwise it is left as it is, or, given ``otherwise`` (a status),
-    ended so at the latest end of any of its cells' runs. Returns whether every cell finished.
+    When every cell has a FINISHED run, the parent ends FINISHED at the latest end of its
+    cells' runs: from its first launch to its last cell, whichever launchers (or an archive's
+    import) brought the cells there. Otherwise it is left as it is, or, given ``otherwise`` (a
+    status), ended so at that same moment. Returns whether every cell finished.
     """
     wanted = set(keys)
-    finished: dict[str, int] = {}
+    finished: set[str] = set()
     latest = client.get_run(run_id).info.start_time or 0
     for run in search_all(client, [experiment_id(client, experiment)], "tags.kind = 'cell'"):
         key, end = run.data.tags.get("run_key"), run.info.end_time
@@ -110,7 +110,7 @@ def settle_invocation(
             continue
         latest = max(latest, end)
         if run.info.status == "FINISHED":
-            finished[key] = max(finished.get(key, 0), end)
+            finished.add(key)
     if len(finished) == len(wanted):
         client.set_terminated(run_id, "FINISHED", end_time=latest)
         return True
