@@ -6,6 +6,7 @@ from swarmcomm.learn import HistoryNet, HistoryPolicy, conjugate_gradient
 from swarmcomm.learn.accelerate.backend import FAST
 from swarmcomm.learn.update.backend import AUTOGRAD
 from swarmcomm.learn.update.trpo import Batch, gaussian_kl, trpo_step
+from swarmcomm.protocols.registry import SetLayout
 
 BACKENDS = pytest.mark.parametrize("backend", [AUTOGRAD, FAST], ids=["autograd", "fast"])
 
@@ -26,6 +27,71 @@ def test_trajectory_forward_equals_window_forward():
         torch.testing.assert_close(
             net.forward_trajectories(pairs), net(windows_from_pairs(pairs, history))
         )
+
+
+SET_LAYOUT = SetLayout(own=3, rows=4, row_dim=5)
+
+
+def policy_of(network: str) -> HistoryPolicy:
+    """A float64 policy of a few units of ``network``, its parameters far from the near-zero
+    start, seeded; a set network reads `SET_LAYOUT`, the others pairs of 6 values."""
+    set_network = network.startswith(("me-", "concat"))
+    torch.manual_seed(0)
+    policy = HistoryPolicy(
+        2, SET_LAYOUT.size if set_network else 6, pair_hidden=4, pair_embedding=3,
+        head_hidden=4, network=network,
+        network_options={"me-nn": {"hidden": 4}, "concat-k": {"k": 2}}.get(network),
+        neighbours=SET_LAYOUT if set_network else None,
+    )  # fmt: skip
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    return policy.double()
+
+
+def random_pairs(pair_dim: int, steps: int = 30, robots: int = 20) -> torch.Tensor:
+    """``[T, B, D]`` normal pairs; for a set layout the mask is 0 or 1, some sets empty."""
+    g = torch.Generator().manual_seed(3)
+    pairs = torch.randn(steps, robots, pair_dim, generator=g, dtype=torch.float64)
+    if pair_dim == SET_LAYOUT.size:
+        mask = torch.rand(steps, robots, SET_LAYOUT.rows, generator=g) < 0.4
+        pairs[..., -SET_LAYOUT.rows :] = mask.double()
+    return pairs
+
+
+def kl_hessian_product(policy: HistoryPolicy, pairs: torch.Tensor, vector: torch.Tensor):
+    """The Hessian of the mean KL from the current policy, in its parameters, times
+    ``vector``: by double backward, the Fisher-vector product's definition."""
+    params = list(policy.parameters())
+    with torch.no_grad():
+        old = policy.trajectory_distribution(pairs)
+    kl = gaussian_kl(old, policy.trajectory_distribution(pairs))
+    gradient = torch.autograd.grad(kl, params, create_graph=True)
+    gradient = torch.cat([g.reshape(-1) for g in gradient])
+    hessian_vector = torch.autograd.grad(gradient @ vector, params)
+    return torch.cat([h.reshape(-1) for h in hessian_vector])
+
+
+@pytest.mark.parametrize(
+    "network, backend",
+    [
+        ("history", AUTOGRAD),
+        ("history", FAST),
+        ("history-relu", AUTOGRAD),
+        ("me-nn", AUTOGRAD),
+        ("me-rbf", AUTOGRAD),
+        ("concat-k", AUTOGRAD),
+    ],
+)
+def test_the_fisher_product_is_the_hessian_of_the_mean_kl(network, backend):
+    policy = policy_of(network)
+    pairs = random_pairs(policy.net.pair_dim)
+    n_params = sum(p.numel() for p in policy.parameters())
+    vector = torch.randn(n_params, generator=torch.Generator().manual_seed(4), dtype=torch.float64)
+    expected = kl_hessian_product(policy, pairs, vector)
+    product = backend.linearize(policy, pairs).fisher_product(0.1)
+    torch.testing.assert_close(product(vector), expected + 0.1 * vector, rtol=1e-9, atol=1e-12)
+    assert float(vector @ product(vector)) > 0  # positive definite, as conjugate gradient needs
 
 
 def random_batch(policy: HistoryPolicy, steps: int = 50, robots: int = 40) -> Batch:

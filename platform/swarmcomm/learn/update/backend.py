@@ -135,8 +135,8 @@ class _WindowActor:
 
 class AutogradLinearization:
     """`PolicyLinearization` by autograd: the surrogate's gradient by backpropagation, the
-    Fisher-vector product as the Hessian-vector product of the mean KL (double backward), for
-    any distribution the policy's ``trajectory_distribution`` returns."""
+    Fisher-vector product from the policy's Jacobian (`fisher_product`), for any network
+    whose ``trajectory_distribution`` returns a `Normal`."""
 
     def __init__(self, policy: nn.Module, pairs: torch.Tensor) -> None:
         self.params = [p for p in policy.parameters() if p.requires_grad]
@@ -154,17 +154,48 @@ class AutogradLinearization:
         return _flat(grads, self.params)
 
     def fisher_product(self, damping: float) -> FisherProduct:
+        """``v -> (J^T H J + damping I) v``: ``J`` the Jacobian of the distribution's
+        parameters (its means and scales) in the policy's, ``H`` the Hessian of the mean KL
+        from pi_old in those distribution parameters.
+
+        At pi_old this is the KL's Hessian in the policy's parameters (what a double backward
+        of the KL computes): the KL's gradient in the distribution parameters vanishes there,
+        so the term with the network's second derivatives drops out. ``J v`` comes from
+        differentiating the vector-Jacobian product ``J^T w`` in ``w`` (built once), then
+        ``J^T`` from one backward: about half the products of a double backward through the
+        network, and the same values up to rounding.
+        """
+        outputs = (self.dist.loc, self.dist.scale)
         with torch.enable_grad():
-            kl = torch.distributions.kl_divergence(self.old, self.dist).sum(-1).mean()
-            grads = torch.autograd.grad(kl, self.params, create_graph=True, allow_unused=True)
-            flat_grad = _flat(grads, self.params)
+            probes = [torch.zeros_like(o, requires_grad=True) for o in outputs]
+            pullback = torch.autograd.grad(
+                outputs, self.params, grad_outputs=probes, create_graph=True, allow_unused=True
+            )
+            pullback = _flat(pullback, self.params)  # J^T w, linear in the probes w
+            leaves = [o.detach().requires_grad_() for o in outputs]
+            kl = torch.distributions.kl_divergence(self.old, Normal(*leaves, validate_args=False))
+            kl_gradient = torch.autograd.grad(kl.sum(-1).mean(), leaves, create_graph=True)
 
         def product(vector: torch.Tensor) -> torch.Tensor:
             with torch.enable_grad():
-                hessian_vector = torch.autograd.grad(
-                    flat_grad @ vector, self.params, retain_graph=True, allow_unused=True
+                jacobian_vector = torch.autograd.grad(
+                    pullback @ vector, probes, retain_graph=True, allow_unused=True
                 )
-            return _flat(hessian_vector, self.params) + damping * vector
+                jacobian_vector = [
+                    torch.zeros_like(w) if j is None else j
+                    for j, w in zip(jacobian_vector, probes, strict=True)
+                ]
+                curvature = torch.autograd.grad(
+                    kl_gradient, leaves, grad_outputs=jacobian_vector, retain_graph=True
+                )
+                pulled = torch.autograd.grad(
+                    outputs,
+                    self.params,
+                    grad_outputs=curvature,
+                    retain_graph=True,
+                    allow_unused=True,
+                )
+            return _flat(pulled, self.params) + damping * vector
 
         return product
 
