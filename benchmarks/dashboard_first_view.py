@@ -15,6 +15,8 @@ page and the paper grid's Learning curves there:
 
     SWARMCOMM_RESULTS=/tmp/reference platform import results/reference
     python benchmarks/dashboard_first_view.py --store /tmp/reference
+
+``--watch`` serves it as ``platform dashboard --watch`` does (Streamlit watching the sources).
 """
 
 import argparse
@@ -86,6 +88,9 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=88)
     parser.add_argument("--iterations", type=int, default=200)
     parser.add_argument("--store", type=Path, help="an existing results folder to serve")
+    parser.add_argument(
+        "--watch", action="store_true", help="serve with `platform dashboard --watch`"
+    )
     args = parser.parse_args()
     if CHROMIUM is None:
         sys.exit("needs chromium (apt-get install -y chromium)")
@@ -101,7 +106,8 @@ def main() -> None:
             sweep, table_marker = "bench", "bench · paper"
         port = free_port()
         server = subprocess.Popen(
-            [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)],
+            [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)]
+            + ["--watch"] * args.watch,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             start_new_session=True,

@@ -10,7 +10,14 @@ import os
 import pandas as pd
 import streamlit as st
 
-from swarmcomm.analysis import HistoryCache, has_runs, recorded_sweeps, sweep_runs
+from swarmcomm.analysis import (
+    HistoryCache,
+    curve_metrics,
+    has_runs,
+    recorded_sweeps,
+    size_return_metrics,
+    sweep_runs,
+)
 from swarmcomm.runs.archive import ArchiveError, archive_files
 from swarmcomm.runs.paths import reference_dir
 from swarmcomm.runs.registry import (
@@ -41,25 +48,39 @@ def client(uri: str):
 
 
 @st.cache_data(ttl=10, show_spinner=False)
+def experiment_files(experiments: str) -> tuple[dict[str, Sweep], dict[str, str]]:
+    """Every experiment file, read once: name -> its sweep at its own settings, and name ->
+    why it does not load. ``experiments`` (the folder) keys the cache only."""
+    sweeps, errors = {}, {}
+    for name in list_sweeps():
+        try:
+            sweeps[name] = load_sweep(name)
+        except ExperimentError as error:
+            errors[name] = str(error)
+    return sweeps, errors
+
+
+@st.cache_data(ttl=10, show_spinner=False)
 def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
     """Label -> sweep: every invocation recorded in the store (latest first), then the
-    experiment files never run, at their own settings. ``experiments`` keys the cache only."""
+    experiment files never run, at their own settings (a file that does not load is shown
+    with its error on the Sweeps page). ``experiments`` keys the cache only."""
     recorded = recorded_sweeps(client(uri))
     choices = {inv.sweep.label: inv.sweep for inv in reversed(recorded)}
     ran = {sweep.name for sweep in choices.values()}
-    for name in list_sweeps():
-        if name in ran:
-            continue
-        try:
-            sweep = load_sweep(name)
-        except ExperimentError:
-            continue  # shown with its error on the Sweeps page
-        choices[f"{sweep.label}{NOT_RUN}"] = sweep
+    for name, sweep in experiment_files(experiments)[0].items():
+        if name not in ran:
+            choices[f"{sweep.label}{NOT_RUN}"] = sweep
     return choices
 
 
 def choices(uri: str) -> dict[str, Sweep]:
     return sweep_choices(uri, str(experiments_dir().resolve()))
+
+
+def experiment_errors() -> dict[str, str]:
+    """Experiment file name -> why it does not load."""
+    return experiment_files(str(experiments_dir().resolve()))[1]
 
 
 @st.cache_resource
@@ -74,9 +95,13 @@ def sweep_metrics(sweep: Sweep) -> list[Metric]:
     return list(found.values())
 
 
-def metric_label(metric: Metric | None) -> str:
+def metric_label(metric: Metric | str | None) -> str:
+    """A metric picker's line: a task's metric with its meaning and direction, the return, or
+    the return of one swarm size (``return_mean_nN``)."""
     if metric is None:
         return "return_mean: mean episode return"
+    if isinstance(metric, str):
+        return f"{metric}: mean episode return of the arenas of {metric.rsplit('_n', 1)[1]} robots"
     arrow = "↑" if metric.higher_is_better else "↓"
     return f"{metric.name}: {metric.description} ({arrow})"
 
@@ -92,7 +117,8 @@ def reference_runs() -> int:
 def load(uri: str, sweep: Sweep) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The sweep's runs and their curve metrics; finished runs' histories are read only once."""
     runs = sweep_runs(client(uri), sweep)
-    return runs, history_cache(uri).histories(runs)
+    metrics = (*curve_metrics(), *size_return_metrics(sweep))
+    return runs, history_cache(uri).histories(runs, metrics)
 
 
 def live_every(running: bool, key: str) -> float | None:

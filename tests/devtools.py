@@ -66,11 +66,16 @@ class Browser:
 
         ``screenshot``: a PNG path, written once the marker shows (after a 1 s settle).
         """
-        return asyncio.run(self._until(url, marker, deadline_s, then, screenshot))
+        return asyncio.run(self._until(url, marker, deadline_s, then, screenshot))[:2]
+
+    def evaluate_when(self, url: str, marker: str, expression: str, deadline_s: float = 120.0):
+        """The value of the JavaScript ``expression`` in ``url``'s page once its DOM holds
+        ``marker`` (after a 1 s settle; returned by value, JSON-like), None at the deadline."""
+        return asyncio.run(self._until(url, marker, deadline_s, None, None, expression))[2]
 
     async def _until(
-        self, url: str, marker: str, deadline_s: float, then, screenshot=None
-    ) -> tuple[float, str]:
+        self, url: str, marker: str, deadline_s: float, then, screenshot=None, expression=None
+    ) -> tuple[float, str, object]:
         import websockets
 
         request = urllib.request.Request(
@@ -104,15 +109,22 @@ class Browser:
                     waiting.pop(0)
                     if not waiting:
                         seconds = time.perf_counter() - start
-                        if screenshot is not None:
+                        if screenshot is not None or expression is not None:
                             await asyncio.sleep(1.0)  # let the chart finish drawing
+                        if screenshot is not None:
                             shot = await call("Page.captureScreenshot", format="png")
                             Path(screenshot).write_bytes(base64.b64decode(shot["data"]))
-                        return seconds, page
+                        value = None
+                        if expression is not None:
+                            result = await call(
+                                "Runtime.evaluate", expression=expression, returnByValue=True
+                            )
+                            value = result.get("result", {}).get("value")
+                        return seconds, page, value
                     then[0]()
                     continue
                 await asyncio.sleep(0.1)
-        return float("nan"), ""
+        return float("nan"), "", None
 
     def close(self) -> None:
         self.process.terminate()

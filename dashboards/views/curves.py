@@ -3,7 +3,7 @@
 import streamlit as st
 from pickers import chosen_sweep, live_every, load, metric_label, sweep_metrics, tracking_uri
 
-from swarmcomm.analysis import learning_curves
+from swarmcomm.analysis import learning_curves, size_return_metrics
 from swarmcomm.analysis.figures import PANEL_TITLES, curve_figure, return_label
 
 
@@ -16,13 +16,11 @@ def show(uri: str) -> None:
     c1, c2, c3 = st.columns(3)
     x = c1.radio("x axis", ["iteration", "env_steps"], horizontal=True)
     declared = {m.name: m for m in sweep_metrics(sweep)}
-    metric = c2.selectbox(
-        "metric",
-        ["return_mean", *declared],
-        format_func=lambda name: metric_label(declared.get(name)),
-    )
+    per_size = size_return_metrics(sweep)  # cells trained on several swarm sizes at once
+    labels = {"return_mean": None, **dict(zip(per_size, per_size, strict=True)), **declared}
+    metric = c2.selectbox("metric", list(labels), format_func=lambda n: metric_label(labels[n]))
     smoothing = c3.slider("smoothing (iterations)", 1, 25, 1)
-    if metric == "return_mean":
+    if metric == "return_mean" or metric in per_size:
         y_label = return_label(sweep)
     else:  # a task metric: its description holds its unit
         y_label = f"{declared[metric].description}, mean per step"

@@ -2,10 +2,9 @@
 
 import pandas as pd
 import streamlit as st
-from pickers import choices, client, live_every, tracking_uri
+from pickers import choices, client, experiment_errors, live_every, tracking_uri
 
 from swarmcomm.analysis import cell_runs_by_key, runs_of
-from swarmcomm.runs.registry import ExperimentError, list_sweeps, load_sweep
 
 STATES = ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
 ROW_PX, HEADER_PX = 35, 38  # st.dataframe's row and header heights: every row shown, none cut
@@ -28,11 +27,7 @@ def sweep_table(uri: str) -> tuple[pd.DataFrame, bool]:
                 **{state.lower(): int(counts.get(state, 0)) for state in STATES},
             }
         )
-    for name in list_sweeps():
-        try:
-            load_sweep(name)
-        except ExperimentError as error:
-            rows.append({"sweep": name, "error": str(error)})
+    rows += [{"sweep": name, "error": error} for name, error in experiment_errors().items()]
     return pd.DataFrame(rows), running
 
 

@@ -80,4 +80,5 @@ def test_panels_side_by_side_share_their_plot_area_whatever_their_legends_and_ti
         assert figure.layout.legend.orientation == "h" and figure.layout.legend.yanchor == "top"
     assert few.layout.margin == many.layout.margin and few.layout.height == many.layout.height
     assert many.layout.title.text.endswith("<br>(m)")  # a long title on two lines, whole
-    assert few.layout.title.text == "edge task"
+    assert few.layout.title.text == "edge task<br> "  # two lines too: plotly places titles
+    # by their number of lines (tests/dashboards/test_browser.py measures it in Chromium)

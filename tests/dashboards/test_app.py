@@ -302,3 +302,69 @@ def test_replay_shows_by_default_the_best_of_the_first_episodes(tmp_path, monkey
     assert any("the one with the highest return" in c.value for c in at.caption)
     [shown] = [m for m in at.metric if m.label == "return of this episode"]
     assert float(shown.value) == pytest.approx(max(returns), abs=0.05)
+
+
+MIXED_SIZES = """description = "me-nn on 4 robots, and on 4 and 8 at once"
+budget = "smoke"
+seeds = 1
+[grid]
+task = ["edge"]
+history = [2]
+n_agents = [4, "4-8"]
+[arms.me-nn]
+protocol = "set"
+network = "me-nn"
+"""
+
+
+def test_a_sweep_of_mixed_swarm_sizes_shows_with_its_returns_per_size(tmp_path, monkeypatch):
+    """A cell trained on 4 and 8 robots at once beside one on 4: listed, compared, its return
+    per size on the curves, replayed at its largest size or any other."""
+    from swarmcomm.cli import main
+
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path / "experiments"))
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "experiments" / "sizes.toml").write_text(MIXED_SIZES)
+    assert main(["sweep", "sizes", "--workers", "2"]) == 0
+
+    table = open_page("Sweeps", None).dataframe[0].value
+    assert table.set_index("sweep").loc["sizes · smoke · 1 seeds", "finished"] == 2
+    final = open_page("Comparison", "sizes").dataframe[0].value
+    assert set(final["variant"]) == {"me-nn-n4", "me-nn-n4-8"}
+
+    at = open_page("Learning curves", "sizes")
+    metric = at.selectbox[1]
+    assert [o.split(":")[0] for o in metric.options[:3]] == [
+        "return_mean",
+        "return_mean_n4",
+        "return_mean_n8",
+    ]
+    assert metric.options[2].endswith("mean episode return of the arenas of 8 robots")
+    metric.set_value("return_mean_n8").run()
+    assert not at.exception, [e.message for e in at.exception]
+    names = [
+        trace.get("name") for trace in json.loads(at.get("plotly_chart")[0].proto.spec)["data"]
+    ]
+    assert names == ["me-nn-n4-8 band", "me-nn-n4-8 (n=1)"]  # the single size logs no n8
+
+    at = open_page("Replay", "sizes")
+    mixed = next(o for o in at.selectbox[1].options if "me-nn-n4-8" in o)
+    at.selectbox[1].set_value(mixed).run()
+    assert "8 robots" in at.get("image")[0].proto.imgs[0].caption  # as trained: its largest
+    at.selectbox[3].set_value(5).run()
+    assert not at.exception, [e.message for e in at.exception]
+    assert "5 robots" in at.get("image")[0].proto.imgs[0].caption
+
+
+def test_an_experiment_file_that_does_not_load_is_listed_with_its_error(
+    filled_store, monkeypatch, tmp_path
+):
+    monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(tmp_path))
+    (tmp_path / "typo.toml").write_text(
+        'budget = "smoke"\n[grid]\ntask = ["edge"]\nprotocl = ["2d"]\n'
+    )
+    table = open_page("Sweeps", None).dataframe[0].value.set_index("sweep")
+    assert "protocl" in table.loc["typo", "error"]
+    assert table.loc["smoke · smoke · 2 seeds", "finished"] == 4  # the recorded sweep still

@@ -165,3 +165,53 @@ def test_a_replay_link_plays_a_shipped_policy_in_a_real_browser(tmp_path):
         assert "link-2dsp-r024.pt" in dom and "return of this episode" in dom
         assert "/media/" in dom  # the GIF, served by Streamlit's media endpoint
         assert "Deploy" not in dom
+
+
+PANEL_BOXES = """Array.from(document.querySelectorAll('.js-plotly-plot')).map(plot => {
+  const box = e => { if (!e) return null; const r = e.getBoundingClientRect();
+                     return {left: r.left, top: r.top, right: r.right, bottom: r.bottom}; };
+  return {title: box(plot.querySelector('.gtitle')), toolbar: box(plot.querySelector('.modebar')),
+          area: box(plot.querySelector('.draglayer .nsewdrag'))};
+})"""
+"""Each chart's title, toolbar and plot area as the page lays them out (px, from the top left)."""
+
+
+def overlap(a: dict, b: dict) -> bool:
+    return (
+        a["left"] < b["right"]
+        and b["left"] < a["right"]
+        and a["top"] < b["bottom"]
+        and (b["top"] < a["bottom"])
+    )
+
+
+def test_the_paper_panels_line_up_and_no_toolbar_covers_a_title(
+    filled_store, monkeypatch, tmp_path
+):
+    """The paper's three panels side by side in Chromium (their titles of one and two lines):
+    plot areas of one height at one height, titles at one height above them, each toolbar clear
+    of its title."""
+    from devtools import Browser
+
+    experiments = tmp_path / "experiments"
+    experiments.mkdir()
+    panel = 'budget = "smoke"\nseeds = 2\n[grid]\ntask = ["edge"]\nhistory = [2]\nprotocol = '
+    for part, protocols in (("edge-history", '["2d"]'), ("edge-obs", '["2d", "sensor"]'),
+                            ("link-obs", '["sensor"]')):  # fmt: skip
+        (experiments / f"{part}.toml").write_text(panel + protocols + "\n")
+    (experiments / "paper.toml").write_text('include = ["edge-history", "edge-obs", "link-obs"]\n')
+    monkeypatch.setenv("SWARMCOMM_EXPERIMENTS", str(experiments))
+    for base in serve_dashboard(filled_store):
+        browser = Browser()
+        try:
+            url = f"{base}/?page=Learning+curves&sweep=paper"
+            panels = browser.evaluate_when(url, "scatterlayer", PANEL_BOXES, deadline_s=150)
+        finally:
+            browser.close()
+    assert panels is not None and len(panels) == 3, panels
+    for box, key in (("area", "top"), ("area", "bottom"), ("title", "top")):
+        edges = [p[box][key] for p in panels]
+        assert max(edges) - min(edges) <= 1, (box, key, edges)
+    for p in panels:
+        assert not overlap(p["title"], p["toolbar"]), p
+        assert p["title"]["bottom"] <= p["area"]["top"], p  # the title above the plot

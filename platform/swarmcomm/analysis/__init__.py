@@ -9,6 +9,7 @@ from swarmcomm.analysis.load import (
     metric_histories,
     recorded_sweeps,
     runs_of,
+    size_return_metrics,
     sweep_runs,
 )
 from swarmcomm.analysis.runs import (
@@ -52,6 +53,7 @@ __all__ = [
     "metric_histories",
     "paper_claims",
     "recorded_sweeps",
+    "size_return_metrics",
     "sweep_runs",
     "cell_runs_by_key",
     "runs_of",

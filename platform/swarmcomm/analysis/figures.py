@@ -73,7 +73,7 @@ PANEL_TITLES = {
 
 
 RETURN_LABEL = "return per episode"
-TITLE_CHARS = 32  # a longer panel title is broken before its parenthesis, onto a second line
+TITLE_CHARS = 40  # a longer title without a parenthesis is broken at a space before this
 # Fixed margins (px) that hold the title's two lines above and five legend rows below,
 # so that panels side by side have plot areas of one size whatever their titles and legends.
 MARGINS = {"l": 60, "r": 40, "t": 70, "b": 200, "autoexpand": False}
@@ -87,10 +87,15 @@ def return_label(sweep) -> str:
 
 
 def wrapped_title(title: str) -> str:
-    """A long title on two lines (plotly does not wrap), broken before its last parenthesis."""
+    """A title on two lines, as plotly draws them (it does not wrap): broken before its last
+    parenthesis, else at the last space before `TITLE_CHARS`, else with an empty second line.
+    Plotly places a title by its number of lines, so panels side by side align only when their
+    titles have as many lines; two hold every panel's name and setting."""
     at = title.rfind(" (")
-    if len(title) <= TITLE_CHARS or at <= 0:
-        return title
+    if at <= 0 and len(title) > TITLE_CHARS:
+        at = title.rfind(" ", 0, TITLE_CHARS)
+    if at <= 0:
+        return f"{title}<br> "
     return f"{title[:at]}<br>{title[at + 1 :]}"
 
 

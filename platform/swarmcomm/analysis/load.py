@@ -36,6 +36,14 @@ def curve_metrics() -> tuple[str, ...]:
     return (*TRAINING_CURVES, *all_metrics())
 
 
+def size_return_metrics(sweep: Sweep) -> tuple[str, ...]:
+    """``return_mean_nN`` for every swarm size ``N`` that a cell of the sweep trains on beside
+    others (a run on several sizes logs its return per size), smallest first; () for a sweep
+    of single sizes."""
+    sizes = {n for cell in sweep.cells if len(cell.config.sizes) > 1 for n in cell.config.sizes}
+    return tuple(f"return_mean_n{n}" for n in sorted(sizes))
+
+
 def sweep_runs(
     client: MlflowClient, sweep: Sweep, experiment: str = SWEEP_EXPERIMENT
 ) -> pd.DataFrame:
@@ -236,22 +244,24 @@ class HistoryCache:
     def __init__(self, client: MlflowClient, metrics: tuple[str, ...] | None = None) -> None:
         self.client = client
         self.metrics = curve_metrics() if metrics is None else metrics
-        self._finished: dict[str, pd.DataFrame] = {}
+        self._finished: dict[tuple[str, tuple[str, ...]], pd.DataFrame] = {}
 
-    def histories(self, runs: pd.DataFrame) -> pd.DataFrame:
-        """`metric_histories` of the runs in ``runs`` (a `sweep_runs` frame)."""
+    def histories(self, runs: pd.DataFrame, metrics: tuple[str, ...] | None = None) -> pd.DataFrame:
+        """`metric_histories` of the runs in ``runs`` (a `sweep_runs` frame), of ``metrics``
+        (the cache's own by default)."""
+        metrics = self.metrics if metrics is None else metrics
         ids = list(dict.fromkeys(runs["run_id"].dropna()))
         finished = set(runs.loc[runs["status"] == "FINISHED", "run_id"])
-        missing = [i for i in ids if i in finished and i not in self._finished]
+        missing = [i for i in ids if i in finished and (i, metrics) not in self._finished]
         if missing:
-            frame = metric_histories(self.client, missing, self.metrics)
+            frame = metric_histories(self.client, missing, metrics)
             groups = dict(iter(frame.groupby("run_id")))
             for run_id in missing:
-                self._finished[run_id] = groups.get(run_id, frame.iloc[:0])
-        parts = [self._finished[i] for i in ids if i in self._finished]
+                self._finished[run_id, metrics] = groups.get(run_id, frame.iloc[:0])
+        parts = [self._finished[i, metrics] for i in ids if (i, metrics) in self._finished]
         live = [i for i in ids if i not in finished]
         if live:
-            parts.append(metric_histories(self.client, live, self.metrics))
+            parts.append(metric_histories(self.client, live, metrics))
         if not parts:
-            return metric_histories(self.client, [], self.metrics)
+            return metric_histories(self.client, [], metrics)
         return pd.concat(parts, ignore_index=True)

@@ -32,6 +32,12 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
     dashboard = sub.add_parser("dashboard", help="the Streamlit results dashboard")
     dashboard.add_argument("--port", type=int, default=8501, help="the port it listens on")
     dashboard.add_argument("--host", default="127.0.0.1", help="bind address (default: loopback)")
+    dashboard.add_argument(
+        "--watch",
+        action="store_true",
+        help="rerun a page when its source or a module it imports changes (for editing the "
+        "dashboard; each page's run then ends with a walk over every loaded module)",
+    )
     add_tracking_uri(dashboard)
     dashboard.set_defaults(func=run_dashboard)
 
@@ -82,7 +88,8 @@ DASHBOARD_APP = Path(__file__).resolve().parents[3] / "dashboards" / "app.py"
 # imported once per server. Importing them before the server starts makes the first view fast.
 DASHBOARD_PRELOAD = (
     "import sys; import swarmcomm.analysis, swarmcomm.analysis.figures, "
-    "swarmcomm.runs.invocations, plotly.graph_objects, streamlit; "
+    "swarmcomm.runs.invocations, swarmcomm.runs.baselines, torch, plotly.graph_objects, "
+    "mlflow.store.tracking.sqlalchemy_store, streamlit; "
     "from streamlit.web.cli import main; sys.argv[0] = 'streamlit'; sys.exit(main())"
 )
 
@@ -108,6 +115,10 @@ def run_dashboard(args: argparse.Namespace) -> int:
         # no "Deploy" button, from the first view on: this app is local (also set by the app)
         "--client.toolbarMode",
         "minimal",
+        # Watching sources makes Streamlit walk every loaded module (torch's, MLflow's, ...)
+        # after each script run, on the loop that serves the pages: seconds per view.
+        "--server.fileWatcherType",
+        "auto" if args.watch else "none",
         "--",
         "--tracking-uri",
         uri,
