@@ -99,6 +99,7 @@ class SwarmEnv:
         self.pair_cutoff = max(self.spec.sensing_reach, config.radius, self.task.min_cutoff)
         e, n = config.n_envs, config.n_agents
         self.points: np.ndarray | None = None
+        self.task_state: np.ndarray | None = None  # `Task.episode_state` rows, one per arena
         self._history = np.zeros((e, n, config.history, self.pair_dim), dtype=np.float32)
         self._steps = np.zeros(e, dtype=np.int64)
         self._returns = np.zeros(e)
@@ -190,7 +191,8 @@ class SwarmEnv:
         Args:
             positions: optional ``[n_envs, n_agents, 2]`` placement (random when None).
             angles: optional ``[n_envs, n_agents]`` headings (random when None).
-            points: optional ``[n_envs, 2, 2]`` link points (random when None; link task only).
+            points: optional ``[n_envs, n_points, 2]`` points of interest (random when None; a
+                task with points only: the link task's two, the pursuit task's evader).
         Returns:
             observations ``[n_envs, n_agents, history, act_dim + obs_dim]`` float32.
         """
@@ -209,6 +211,9 @@ class SwarmEnv:
             raise RuntimeError("episode is over: call reset()")
         actions = np.clip(actions, -1.0, 1.0)
         self.world.step(actions)
+        self.points, self.task_state = self.task.advance(
+            self.scene, self.world.positions, self.config.control_dt, self.config.arena_size
+        )
         observation = self._observe()
         reward, metrics = self.task.reward(self.scene, self.config.radius)
         if self.task.action_cost:  # what the task charges for the commands applied
@@ -268,6 +273,11 @@ class SwarmEnv:
             if self.points is None:
                 self.points = np.zeros((self.n_envs, self.task.n_points, 2))
             self.points[env_ids] = drawn_points
+        fresh_state = self.task.episode_state(n)
+        if fresh_state is not None:
+            if self.task_state is None:
+                self.task_state = np.zeros((self.n_envs, *fresh_state.shape[1:]), fresh_state.dtype)
+            self.task_state[env_ids] = fresh_state
         self._steps[env_ids] = 0
         self._returns[env_ids] = 0.0
         for total in self._metric_sums.values():
@@ -287,7 +297,7 @@ class SwarmEnv:
     def _observe(self) -> np.ndarray:
         """Build this step's scene and return observations ``[n_envs, n_agents, obs_dim]``."""
         self.scene = Scene.from_poses(
-            self.world.positions, self.world.angles, self.pair_cutoff, self.points
+            self.world.positions, self.world.angles, self.pair_cutoff, self.points, self.task_state
         )
         ir = ir_readings(
             self.scene.positions,

@@ -13,8 +13,13 @@ TIMES = ("agent_steps_per_s", "time_collect_s", "time_update_s")
 
 @pytest.mark.parametrize(
     "config",
-    [CONFIG, CONFIG.with_overrides(n_agents=40), CONFIG.with_overrides(n_agents=(5, 40))],
-    ids=["10-robots", "40-robots-in-contact", "5-and-40-robots"],
+    [
+        CONFIG,
+        CONFIG.with_overrides(n_agents=40),
+        CONFIG.with_overrides(n_agents=(5, 40)),
+        CONFIG.with_overrides(task="pursuit", protocol="2d-point"),
+    ],
+    ids=["10-robots", "40-robots-in-contact", "5-and-40-robots", "pursuit-an-evader-that-moves"],
 )
 def test_checkpoint_round_trip_continues_exactly_like_an_uninterrupted_run(config):
     """Bit for bit: a crowded arena ends its episodes with robots in contact, and nothing of

@@ -55,8 +55,7 @@ def test_the_order_of_the_robots_does_not_matter(rng):
     angles = rng.uniform(-np.pi, np.pi, size=(2, 12))
     points = rng.uniform(0, 1, size=(2, 2, 2))
     perm = rng.permutation(12)
-    for name in ("set", "set-sp"):
-        pts = points if name == "set-sp" else None
+    for name, pts in (("set", None), ("set-sp", points), ("set-point", points[:, :1])):
         before = features(name, positions, angles, pts).reshape(2, 12, -1)
         after = features(name, positions[:, perm], angles[:, perm], pts).reshape(2, 12, -1)
         assert np.allclose(after, before[:, perm]), name
@@ -68,8 +67,7 @@ def test_a_robot_out_of_range_changes_nothing(rng):
     points = np.array([[[0.1, 0.1], [0.45, 0.4]]])
     far = np.concatenate([positions, [[[0.95, 0.95]]]], axis=1)  # > radius from everyone
     far_angles = np.concatenate([angles, [[0.3]]], axis=1)
-    for name in ("set", "set-sp"):
-        pts = points if name == "set-sp" else None
+    for name, pts in (("set", None), ("set-sp", points), ("set-point", points[:, :1])):
         before = features(name, positions, angles, pts)
         after = features(name, far, far_angles, pts)
         assert np.array_equal(after[:8], before), name
@@ -94,6 +92,29 @@ def test_set_sp_gives_own_views_and_the_neighbours_path_lengths(rng):
         ]  # fmt: skip
         assert np.allclose(rows[i, : len(others), ROW_DIM:], codes[others])
         assert mask[i].sum() == len(others)
+
+
+def test_the_point_protocols_add_the_own_view_of_the_one_point(rng):
+    """set-point and 2d-point: set's rows and 2d's counts after the view of the pursuit task's
+    evader, ``[visible, distance / radius, cos, sin of the bearing]``, zeros beyond the radius."""
+    positions = rng.uniform(0, 1, size=(2, 10, 2))
+    angles = rng.uniform(-np.pi, np.pi, size=(2, 10))
+    evader = rng.uniform(0, 1, size=(2, 1, 2))
+    with_view = features("set-point", positions, angles, evader)
+    counts = features("2d-point", positions, angles, evader)
+    np.testing.assert_array_equal(with_view[:, 4:], features("set", positions, angles))
+    np.testing.assert_array_equal(counts[:, :-4], features("2d", positions, angles))
+    expected = np.zeros((20, 4))
+    for e in range(2):
+        for i in range(10):
+            offset = evader[e, 0] - positions[e, i]
+            d = np.linalg.norm(offset)
+            if d <= CONFIG.radius:
+                bearing = np.arctan2(offset[1], offset[0]) - angles[e, i]
+                expected[e * 10 + i] = [1.0, d / CONFIG.radius, np.cos(bearing), np.sin(bearing)]
+    assert expected[:, 0].any()  # some robot sees the evader
+    np.testing.assert_allclose(with_view[:, :4], expected, atol=1e-12)
+    np.testing.assert_allclose(counts[:, -4:], expected, atol=1e-12)
 
 
 def test_the_cap_is_checked():

@@ -43,7 +43,8 @@ BUILTIN = (
     "shortest_path",  # 2dsp
     "shortest_path_count",  # 2dsp-count
     "shortest_path_nopath",  # 2dsp-nopath
-    "neighbour_sets",  # set, set-sp: the follow-up's mean-embedding inputs
+    "neighbour_sets",  # set, set-sp, set-point: the follow-up's mean-embedding inputs
+    "joint_point",  # 2d-point: 2d and the own view of a point (the pursuit task's evader)
 )
 for _module in BUILTIN:
     importlib.import_module(f"swarmcomm.protocols.{_module}")

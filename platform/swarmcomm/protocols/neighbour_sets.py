@@ -4,7 +4,8 @@
 sin(heading difference)]`` of a neighbour, the bearing in the observing robot's frame. ``set-sp``
 (the link task) adds to each row the neighbour's shortest-path lengths to the two points (coded
 ``1 / (1 + L / radius)``, 0 for none, as 2dsp codes them) and gives the robot's own view of each
-point and its own path lengths first, as 2dsp does.
+point and its own path lengths first, as 2dsp does. ``set-point`` (the pursuit task) gives the
+robot's own view of its one point, the evader (`own_point_view`), before the rows of ``set``.
 
 Rows are ordered nearest first and the order of the robots does not enter them (robots at
 exactly equal distances keep their index order, a measure-zero tie). A set holds at most
@@ -24,6 +25,7 @@ from swarmcomm.sim.scene import Scene
 ROW_DIM = 5  # distance / radius, cos and sin of the bearing, cos and sin of the heading difference
 N_POINTS = 2  # set-sp: the link task's two points
 OWN_SP = N_POINTS * 5  # per point: the own view (4) and the own path length (1)
+OWN_VIEW = 4  # set-point: visible, distance / radius, cos and sin of the bearing
 
 
 def set_layout(config: HistogramConfig) -> SetLayout:
@@ -32,6 +34,10 @@ def set_layout(config: HistogramConfig) -> SetLayout:
 
 def set_sp_layout(config: HistogramConfig) -> SetLayout:
     return SetLayout(own=OWN_SP, rows=config.max_neighbours, row_dim=ROW_DIM + N_POINTS)
+
+
+def set_point_layout(config: HistogramConfig) -> SetLayout:
+    return SetLayout(own=OWN_VIEW, rows=config.max_neighbours, row_dim=ROW_DIM)
 
 
 def nearest_rows(scene: Scene, config: HistogramConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -101,3 +107,15 @@ def set_sp_features(scene: Scene, config: HistogramConfig) -> np.ndarray:
         ],
         axis=1,
     )
+
+
+@protocol(
+    "set-point",
+    "the own view of the one point of interest (pursuit: the evader), then the rows of set",
+    points=1,
+    layout=set_point_layout,
+)
+def set_point_features(scene: Scene, config: HistogramConfig) -> np.ndarray:
+    """``[n_robots, 4 + K * 5 + K]``: the own view of the point, the rows, the mask."""
+    view = own_point_view(scene, config.radius).reshape(scene.n_envs * scene.n_agents, OWN_VIEW)
+    return np.concatenate([view, set_features(scene, config)], axis=1)

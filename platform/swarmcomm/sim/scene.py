@@ -17,12 +17,15 @@ class Scene:
         angles: ``[n_envs, n_agents]`` headings, radians.
         pairs: neighbour pairs within some cutoff (at least every radius used downstream).
         points: ``[n_envs, n_points, 2]`` points of interest in metres, or None.
+        task_state: the task's own state per arena (`Task.episode_state`, e.g. whether an
+            evader is caught), or None.
     """
 
     positions: np.ndarray
     angles: np.ndarray
     pairs: Pairs
     points: np.ndarray | None = None
+    task_state: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -32,12 +35,13 @@ class Scene:
         angles: np.ndarray,
         cutoff: float,
         points: np.ndarray | None = None,
+        task_state: np.ndarray | None = None,
     ) -> "Scene":
         positions = np.asarray(positions, dtype=np.float64)
         angles = np.asarray(angles, dtype=np.float64)
         pairs = find_pairs(positions, cutoff)
         pts = None if points is None else np.asarray(points, dtype=np.float64)
-        return cls(positions, angles, pairs, pts)
+        return cls(positions, angles, pairs, pts, task_state)
 
     @property
     def n_envs(self) -> int:

@@ -1,4 +1,4 @@
-"""Tasks: edge (graph building), link (communication link) and the follow-up's rendezvous,
+"""Tasks: edge (graph building), link (communication link), the follow-up's rendezvous and pursuit,
 each a module of its own, registered by name (`swarmcomm.tasks.registry`); plugins add more
 through entry points."""
 
@@ -10,6 +10,7 @@ from swarmcomm.tasks.link import (  # noqa: E402
     place_link_points,
     shortest_link,
 )
+from swarmcomm.tasks.pursuit import PursuitTask, evader_directions, pursuit_reward  # noqa: E402
 from swarmcomm.tasks.rendezvous import RendezvousTask, rendezvous_reward  # noqa: E402
 from swarmcomm.tasks.registry import (
     TASKS,
@@ -41,6 +42,9 @@ __all__ = [
     "link_reward",
     "metric_names",
     "place_link_points",
+    "PursuitTask",
+    "evader_directions",
+    "pursuit_reward",
     "register_task",
     "RendezvousTask",
     "rendezvous_reward",

@@ -1,5 +1,5 @@
-"""The task registry: a task places its points of interest, scores a scene, declares its metrics
-and draws its structure. No task code lives here.
+"""The task registry: a task places its points of interest (and moves them, if they move), scores
+a scene, declares its metrics and draws its structure. No task code lives here.
 
 A task is a module of its own that registers an instance (or its class) with `register_task`::
 
@@ -91,6 +91,21 @@ class Task(Interface):
         """Draw the task's structure for one arena (positions ``[N, 2]``, points ``[P, 2]``)."""
         ...
 
+    def episode_state(self, n_envs: int) -> np.ndarray | None:
+        """A task's own state of ``n_envs`` new episodes (one row per arena, e.g. whether an
+        evader is caught), or None for a task that has none. The environment keeps it and
+        shows it to `reward` as `Scene.task_state`."""
+        ...
+
+    def advance(
+        self, scene: Scene, positions: np.ndarray, dt: float, arena_size: float
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The points and the task's state after one control step of ``dt`` seconds: points
+        that move (an evader) decide from ``scene``, the step's start (its points and
+        `Scene.task_state` included), while the robots move to ``positions`` ``[n_envs,
+        n_agents, 2]``. Called by the environment after the physics, before it observes."""
+        ...
+
     fulfilled_rule: str  # what `fulfilled` checks, in a line ("" when the task has no rule)
     action_cost: float  # per squared wheel command (mean over robots and wheels), 0 for none
 
@@ -123,6 +138,14 @@ class TaskBase:
         self, canvas: Canvas, positions: np.ndarray, points: np.ndarray | None, radius: float
     ) -> None:
         return None
+
+    def episode_state(self, n_envs: int) -> np.ndarray | None:
+        return None
+
+    def advance(
+        self, scene: Scene, positions: np.ndarray, dt: float, arena_size: float
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        return scene.points, scene.task_state  # points of interest stay put
 
     fulfilled_rule: str = ""
     action_cost: float = 0.0
