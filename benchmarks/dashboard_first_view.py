@@ -16,7 +16,9 @@ page and the paper grid's Learning curves there:
     SWARMCOMM_RESULTS=/tmp/reference platform import results/reference
     python benchmarks/dashboard_first_view.py --store /tmp/reference
 
-``--watch`` serves it as ``platform dashboard --watch`` does (Streamlit watching the sources).
+``--watch`` serves it as ``platform dashboard --watch`` does (Streamlit watching the sources);
+``--later 20`` adds a third visit 20 s after the second, as a user comes back to a page (the
+store's reads are cached for 10 s).
 """
 
 import argparse
@@ -91,6 +93,12 @@ def main() -> None:
     parser.add_argument(
         "--watch", action="store_true", help="serve with `platform dashboard --watch`"
     )
+    parser.add_argument(
+        "--later",
+        type=float,
+        default=0.0,
+        help="also visit both pages again after this many seconds (the pages' caches older)",
+    )
     args = parser.parse_args()
     if CHROMIUM is None:
         sys.exit("needs chromium (apt-get install -y chromium)")
@@ -127,7 +135,11 @@ def main() -> None:
                 ("Sweeps", f"{base}/?page=Sweeps", table_marker),
                 ("Learning curves", f"{base}/?page=Learning+curves&sweep={sweep}", "plotly"),
             ]
-            for visit in ("first view", "second visit"):
+            visits = [("first view", 0.0), ("second visit", 0.0)]
+            if args.later:
+                visits.append((f"{args.later:.0f} s later", args.later))
+            for visit, wait in visits:
+                time.sleep(wait)
                 for name, url, marker in pages:
                     chrome = Browser()  # a new browser: a new Streamlit session
                     try:

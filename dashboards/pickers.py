@@ -47,10 +47,19 @@ def client(uri: str):
     return open_store(uri)
 
 
-@st.cache_data(ttl=10, show_spinner=False)
-def experiment_files(experiments: str) -> tuple[dict[str, Sweep], dict[str, str]]:
-    """Every experiment file, read once: name -> its sweep at its own settings, and name ->
-    why it does not load. ``experiments`` (the folder) keys the cache only."""
+def experiments_signature() -> tuple:
+    """The experiment folder and each file's name, size and modification time: what
+    `experiment_files` is cached under, so the files are read again only when one changes."""
+    folder = experiments_dir().resolve()
+    files = sorted(folder.glob("*.toml"))
+    return (str(folder), *((f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files))
+
+
+@st.cache_data(max_entries=4, show_spinner=False)
+def experiment_files(signature: tuple) -> tuple[dict[str, Sweep], dict[str, str]]:
+    """Every experiment file, read once while none changes: name -> its sweep at its own
+    settings, and name -> why it does not load. ``signature`` (`experiments_signature`) keys
+    the cache only."""
     sweeps, errors = {}, {}
     for name in list_sweeps():
         try:
@@ -61,10 +70,11 @@ def experiment_files(experiments: str) -> tuple[dict[str, Sweep], dict[str, str]
 
 
 @st.cache_data(ttl=10, show_spinner=False)
-def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
+def sweep_choices(uri: str, experiments: tuple) -> dict[str, Sweep]:
     """Label -> sweep: every invocation recorded in the store (latest first), then the
     experiment files never run, at their own settings (a file that does not load is shown
-    with its error on the Sweeps page). ``experiments`` keys the cache only."""
+    with its error on the Sweeps page). ``experiments`` (`experiments_signature`) keys the
+    cache."""
     recorded = recorded_sweeps(client(uri))
     choices = {inv.sweep.label: inv.sweep for inv in reversed(recorded)}
     ran = {sweep.name for sweep in choices.values()}
@@ -75,12 +85,12 @@ def sweep_choices(uri: str, experiments: str) -> dict[str, Sweep]:
 
 
 def choices(uri: str) -> dict[str, Sweep]:
-    return sweep_choices(uri, str(experiments_dir().resolve()))
+    return sweep_choices(uri, experiments_signature())
 
 
 def experiment_errors() -> dict[str, str]:
     """Experiment file name -> why it does not load."""
-    return experiment_files(str(experiments_dir().resolve()))[1]
+    return experiment_files(experiments_signature())[1]
 
 
 @st.cache_resource

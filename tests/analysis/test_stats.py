@@ -13,6 +13,7 @@ from swarmcomm.analysis import (
     learning_curves,
     plateau_gains,
 )
+from swarmcomm.analysis.stats import group_std
 
 
 def toy_store():
@@ -179,3 +180,19 @@ def test_a_flat_curve_is_at_its_plateau_and_noise_widens_the_interval():
     assert row["window"] == 20
     assert row["share_low"] < 0 < row["share_high"] < 0.1
     assert row["share_low"] <= row["share"] <= row["share_high"]
+
+
+def test_the_curves_std_is_each_groups_series_std_to_the_bit(rng):
+    """`group_std` computes all groups of one size at once; the floats must be those of
+    ``Series.std(ddof=1)`` group by group (0 for a group of one), NaN or not."""
+    sizes = rng.integers(1, 21, size=300)  # groups of 1 to 20 values
+    frame = pd.DataFrame(
+        {
+            "group": np.repeat(np.arange(300), sizes),
+            "value": rng.normal(500.0, 300.0, size=sizes.sum()) * rng.uniform(0.01, 100.0),
+        }
+    ).sample(frac=1.0, random_state=1)  # a group's values scattered, in some order
+    for values in (frame, frame.assign(value=frame.value.where(frame.index != 7))):
+        grouped = values.groupby("group")["value"]
+        expected = grouped.agg(lambda v: v.std(ddof=1) if len(v) > 1 else 0.0).to_numpy()
+        np.testing.assert_array_equal(group_std(grouped), expected)

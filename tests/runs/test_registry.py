@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import subprocess
 import sys
@@ -174,3 +175,18 @@ def test_edge_obs_long_continues_the_paper_grids_edge_obs_cells():
     long = load_sweep("edge-obs-long").cells
     assert {c.config.iterations for c in long} == {400}
     assert {run_key(c.config.with_overrides(iterations=200)) for c in long} == grid
+
+
+def test_a_configs_dict_is_what_asdict_gives_and_a_copy():
+    """Run keys hash `TrainConfig.to_dict`: it must hold what `dataclasses.asdict` holds (its
+    fast copy aside), and changing it must not change the config."""
+    config = TrainConfig(
+        n_agents="5-40", protocol="set", network="me-nn", network_options={"hidden": 32}
+    )
+    values = config.to_dict()
+    expected = dataclasses.asdict(config)
+    expected["n_agents"] = [5, 10, 20, 40]
+    assert values == expected
+    assert [type(v) for v in values.values()] == [type(v) for v in expected.values()]
+    values["network_options"]["hidden"] = 64
+    assert config.network_options == {"hidden": 32}

@@ -39,17 +39,38 @@ def learning_curves(
         points = points.merge(steps.rename(columns={"value": "env_steps"}), on=["run_id", "step"])
     else:
         points = points.rename(columns={"step": "iteration"})
-    curves = (
-        points.groupby([*GROUP, x])["value"]
-        .agg(mean="mean", std=lambda v: v.std(ddof=1) if len(v) > 1 else 0.0, seeds="count")
-        .reset_index()
-    )
+    grouped = points.groupby([*GROUP, x])["value"]
+    curves = grouped.agg(mean="mean", seeds="count")
+    curves.insert(1, "std", group_std(grouped))
+    curves = curves.reset_index()
     # the variants in the runs' order (the sweep's, as its tables list them), not by name
     listed = dict.fromkeys(zip(runs.part, runs.variant, strict=True))
     order = {key: i for i, key in enumerate(listed)}
     rank = [order.get(key, len(order)) for key in zip(curves.part, curves.variant, strict=True)]
     ranked = curves.assign(_rank=rank).sort_values(["_rank", x], kind="stable")
     return ranked.drop(columns="_rank").reset_index(drop=True)
+
+
+def group_std(grouped: "pd.core.groupby.SeriesGroupBy") -> np.ndarray:
+    """Each group's ``Series.std(ddof=1)``, 0 for a group of one, in group order ``[groups]``:
+    the same floats as that per group (pandas' two-pass formula, each group's values in their
+    order), computed for all groups of one size at once instead of one Python call per group
+    (a paper-sized sweep's curves have thousands). Groups holding NaN take ``Series.std``."""
+    values = grouped.obj.to_numpy(dtype=np.float64)
+    if np.isnan(values).any():
+        return grouped.agg(lambda v: v.std(ddof=1) if len(v) > 1 else 0.0).to_numpy()
+    codes = grouped.ngroup().to_numpy()
+    order = np.argsort(codes, kind="stable")  # each group's values in their order
+    values, sizes = values[order], np.bincount(codes, minlength=grouped.ngroups)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    std = np.zeros(len(sizes))
+    for size in np.unique(sizes[sizes > 1]):
+        chosen = np.flatnonzero(sizes == size)
+        block = values[starts[chosen, None] + np.arange(size)]  # [groups of this size, size]
+        mean = block.sum(axis=1, dtype=np.float64) / np.float64(size)
+        squares = (mean[:, None] - block) ** 2
+        std[chosen] = np.sqrt(squares.sum(axis=1, dtype=np.float64) / np.float64(size - 1))
+    return std
 
 
 def _per_run(runs: pd.DataFrame, histories: pd.DataFrame, metric: str) -> pd.DataFrame:

@@ -272,7 +272,8 @@ def _load_grid(path, name, spec: ExperimentFile, seeds, budget_name, placement) 
             settings = {**budget(chosen_budget), **spec.overrides, **arms.get(arm, {}), **values}
             settings.update(seed=seed, **placement)
             try:
-                config = TrainConfig().with_overrides(**settings)
+                given = {k: v for k, v in settings.items() if v is not None}
+                config = TrainConfig.from_dict(given)  # the defaults but for what is given
             except (ValueError, TypeError) as error:
                 raise ExperimentError(f"{path}: cell {variant} (seed {seed}): {error}") from None
             cells.append(Cell(name, variant, seed, config, run_key(config)))
