@@ -4,7 +4,8 @@ Fills a fresh store with a recorded paper-sized sweep (88 cell runs x 200 iterat
 plotted metrics), starts ``platform dashboard`` on it, waits for its health check, then loads
 the Sweeps page and the sweep's Learning curves page in headless Chromium (a new browser each,
 driven over its DevTools protocol, the DOM polled every 0.1 s), and prints the seconds from
-opening the page until its table or chart is in the DOM: the first view (the server's first
+opening the page (Sweeps: the address the server opens, ``/``) until its table or chart is in
+the DOM: the first view (the server's first
 script run, imports included, right after its health check) and a second visit.
 
     python benchmarks/dashboard_first_view.py [--runs 88] [--iterations 200]
@@ -132,7 +133,7 @@ def main() -> None:
             print(f"server healthy after {time.perf_counter() - started:.1f} s")
             base = f"http://127.0.0.1:{port}"
             pages = [
-                ("Sweeps", f"{base}/?page=Sweeps", table_marker),
+                ("Sweeps", f"{base}/", table_marker),  # the page `platform dashboard` opens
                 ("Learning curves", f"{base}/?page=Learning+curves&sweep={sweep}", "plotly"),
             ]
             visits = [("first view", 0.0), ("second visit", 0.0)]

@@ -72,7 +72,7 @@ def main() -> None:
     }
     current = st.navigation(list(pages.values()))
     old_link = st.query_params.get("page")  # ?page=Learning+curves&sweep=paper
-    if old_link in pages:
+    if old_link in pages and old_link != current.title:
         rest = {k: v for k, v in st.query_params.to_dict().items() if k != "page"}
         st.switch_page(pages[old_link], query_params=rest)
     st.sidebar.title("swarmcomm")

@@ -7,7 +7,6 @@ from pickers import choices, client, experiment_errors, live_every, tracking_uri
 from swarmcomm.analysis import cell_runs_by_key, runs_of
 
 STATES = ("FINISHED", "RUNNING", "FAILED", "KILLED", "PENDING")
-ROW_PX, HEADER_PX = 35, 38  # st.dataframe's row and header heights: every row shown, none cut
 
 
 def sweep_table(uri: str) -> tuple[pd.DataFrame, bool]:
@@ -48,8 +47,9 @@ def show(uri: str) -> None:
     @st.fragment(run_every=every)
     def table() -> None:
         fresh = first.pop() if first else sweep_table(uri)[0]
-        height = HEADER_PX + ROW_PX * len(fresh) + 2
-        st.dataframe(fresh, hide_index=True, width="stretch", height=height)
+        # A static table: every row in the page (none cut, no scrolling inside), and drawn
+        # without the interactive grid's script, which a fresh browser loads for a second.
+        st.table(fresh.style.format(precision=0, na_rep=""), hide_index=True)
 
     table()
 

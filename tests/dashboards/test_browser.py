@@ -215,3 +215,34 @@ def test_the_paper_panels_line_up_and_no_toolbar_covers_a_title(
     for p in panels:
         assert not overlap(p["title"], p["toolbar"]), p
         assert p["title"]["bottom"] <= p["area"]["top"], p  # the title above the plot
+
+
+SWEEP_ROWS = """(() => {
+  const table = document.querySelector('[data-testid="stTable"] table');
+  if (!table) return null;
+  const rows = [...table.querySelectorAll('tbody tr')];
+  const bottom = table.parentElement.getBoundingClientRect().bottom;
+  const cut = rows.filter(r => r.getBoundingClientRect().bottom > bottom + 1);
+  return {labels: rows.map(r => r.cells[0].innerText), clipped: cut.length,
+          scroll: [table.parentElement.scrollHeight, table.parentElement.clientHeight]};
+})()"""
+
+
+def test_the_sweeps_table_holds_every_sweep_in_full_rows(filled_store):
+    """The dashboard's first page in Chromium: one row per recorded sweep and experiment file,
+    each in the page as text, none cut or scrolled inside the table."""
+    from devtools import Browser
+
+    experiment_files = sorted(path.stem for path in (ROOT / "experiments").glob("*.toml"))
+    for base in serve_dashboard(filled_store):
+        browser = Browser()
+        try:
+            table = browser.evaluate_when(f"{base}/", "smoke · smoke · 2 seeds", SWEEP_ROWS)
+        finally:
+            browser.close()
+    assert table is not None
+    assert "smoke · smoke · 2 seeds" in table["labels"]
+    assert len(table["labels"]) == len(experiment_files)  # smoke recorded, the rest not run
+    assert table["clipped"] == 0
+    scroll_height, client_height = table["scroll"]
+    assert scroll_height <= client_height + 1  # nothing to scroll to inside the table
