@@ -109,7 +109,8 @@ def test_a_set_network_on_a_histogram_protocol_is_refused_in_one_line():
         TrainConfig(protocol="2d", network="me-nn")
     message = str(refused.value)
     assert "\n" not in message
-    assert "network 'me-nn' cannot read protocol '2d'" in message and "(set, set-sp)" in message
+    assert "network 'me-nn' cannot read protocol '2d'" in message
+    assert "(set, set-sp, set-point)" in message
     TrainConfig(protocol="set", network="history")  # a vector network reads any protocol
     with pytest.raises(ValueError, match="k must be in 1..32"):
         env, _ = observed()
