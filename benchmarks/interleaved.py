@@ -3,6 +3,7 @@ and the ratio (this tree / baseline) of their times.
 
     git worktree add ../baseline <commit>
     python benchmarks/interleaved.py ../baseline [--pairs 8] [--task edge --protocol 2d]
+        [--network me-nn]
 
 `versus.py` runs a script once per tree and pair, each in a process of its own; on a machine
 whose speed drifts from second to second, a few pairs then scatter by 30 % even for identical
@@ -72,6 +73,8 @@ def trainers(args: argparse.Namespace) -> dict[str, object]:
     for label, package in (("baseline", BASELINE_PACKAGE), ("this tree", "swarmcomm")):
         learn = importlib.import_module(f"{package}.learn")
         extra = {"radius": args.radius} if args.radius is not None else {}
+        if args.network is not None:
+            extra["network"] = args.network
         config = learn.TrainConfig(
             task=args.task, protocol=args.protocol, history=args.history, seed=0, **extra
         )
@@ -94,6 +97,7 @@ def main() -> None:
     parser.add_argument("--protocol", default="2d")
     parser.add_argument("--history", type=int, default=2)
     parser.add_argument("--radius", type=float, help="the link task's (default: the task's)")
+    parser.add_argument("--network", help="a registered network (default: the paper's)")
     args = parser.parse_args()
     if not (args.baseline / "platform" / "swarmcomm").is_dir():
         parser.error(f"{args.baseline} is not a checkout (no platform/swarmcomm)")
@@ -107,6 +111,8 @@ def main() -> None:
             times[label].append(timed_iteration(trainer))
     old, new = times["baseline"], times["this tree"]
     setting = f"{args.task}/{args.protocol}/history {args.history}"
+    if args.network is not None:
+        setting += f"/{args.network}"
     print(f"{setting}: this tree / baseline, median of {args.pairs} pairs [min, max]:")
     for part in PARTS:
         ratios = [n[part] / o[part] for o, n in zip(old, new, strict=True)]

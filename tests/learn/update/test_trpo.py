@@ -1,12 +1,9 @@
-import copy
-
 import pytest
 import torch
 
 from helpers import small_policy, windows_from_pairs
 from swarmcomm.learn import HistoryNet, HistoryPolicy, conjugate_gradient
 from swarmcomm.learn.accelerate.backend import FAST
-from swarmcomm.learn.accelerate.tanh import CompiledTanh
 from swarmcomm.learn.update.backend import AUTOGRAD
 from swarmcomm.learn.update.trpo import Batch, gaussian_kl, trpo_step
 from swarmcomm.protocols.registry import SetLayout
@@ -95,32 +92,6 @@ def test_the_fisher_product_is_the_hessian_of_the_mean_kl(network, backend):
     product = backend.linearize(policy, pairs).fisher_product(0.1)
     torch.testing.assert_close(product(vector), expected + 0.1 * vector, rtol=1e-9, atol=1e-12)
     assert float(vector @ product(vector)) > 0  # positive definite, as conjugate gradient needs
-
-
-@pytest.mark.parametrize("network", ["me-nn", "me-rbf", "concat-k"])
-def test_the_set_networks_compiled_tanh_trains_as_torchs_tanh(network):
-    """The set networks' tanh layers are `CompiledTanh` (float32 on the CPU by the kernel):
-    the outputs and the autograd update's Fisher products are torch's tanh's to float32
-    precision, and the parameters are the same (a saved policy loads either way)."""
-    policy = policy_of(network).float()
-    reference = copy.deepcopy(policy)
-    for stack in (reference.net.pair_encoder, reference.net.head):
-        for index, layer in enumerate(stack):
-            if isinstance(layer, CompiledTanh):
-                stack[index] = torch.nn.Tanh()
-    assert sum(isinstance(m, CompiledTanh) for m in policy.modules()) == 3
-    assert policy.state_dict().keys() == reference.state_dict().keys()
-    pairs = random_pairs(policy.net.pair_dim).float()
-    with torch.no_grad():
-        torch.testing.assert_close(
-            policy.net.forward_trajectories(pairs), reference.net.forward_trajectories(pairs)
-        )
-    n_params = sum(p.numel() for p in policy.parameters())
-    vector = torch.randn(n_params, generator=torch.Generator().manual_seed(4))
-    products = [
-        AUTOGRAD.linearize(p, pairs).fisher_product(0.1)(vector) for p in (policy, reference)
-    ]
-    torch.testing.assert_close(*products, rtol=1e-4, atol=1e-5)
 
 
 def random_batch(policy: HistoryPolicy, steps: int = 50, robots: int = 40) -> Batch:

@@ -4,6 +4,5 @@
 exactly (`supports`); `forward` evaluates such a network with the compiled `tanh` and the
 first layer on mostly-zero inputs (`sparse_inputs`); `jacobian` writes out its Jacobian over
 whole trajectories, with the wide `products`; `backend` is the update made of them
-(`FastBackend`). Nothing here is used for a network `supports` does not accept, but for the
-compiled tanh as a module (`tanh.CompiledTanh`), which the set networks' layers use.
+(`FastBackend`). Nothing here is used for a network `supports` does not accept.
 """

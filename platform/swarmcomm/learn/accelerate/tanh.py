@@ -10,9 +10,8 @@ correctly rounded to about 0.5 ulp, as torch's are, and equal to torch's on all 
 0.1 % of elements, which differ by one ulp.
 
 `tanh` is a drop-in for ``torch.tanh`` with autograd: its backward is torch's own
-``tanh_backward``; `CompiledTanh` is it as a module, for ``nn.Tanh``; `linear_tanh` is a layer
-``tanh(x W^T + b)`` that adds the bias in the same pass. Tensors that are not float32 on the
-CPU (float64 references, a GPU) go to torch's own.
+``tanh_backward``; `linear_tanh` is a layer ``tanh(x W^T + b)`` that adds the bias in the same
+pass. Tensors that are not float32 on the CPU (float64 references, a GPU) go to torch's own.
 """
 
 import numpy as np
@@ -121,16 +120,6 @@ def tanh(x: torch.Tensor) -> torch.Tensor:
     if torch.is_grad_enabled() and x.requires_grad:
         return _Tanh.apply(x)
     return _tanh_of_tensor(x)
-
-
-class CompiledTanh(torch.nn.Module):
-    """``nn.Tanh`` by the kernel (`tanh`): float32 on the CPU through it, anything else
-    through torch's. No parameters, so a stack that swaps ``nn.Tanh`` for it keeps its state
-    dict. The set networks' tanh layers (`swarmcomm.learn.models.mean_embedding`), which train
-    by autograd, use it: there torch's tanh was a sixth of an update."""
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return tanh(x)
 
 
 class _BiasTanh(torch.autograd.Function):

@@ -20,9 +20,7 @@ at any swarm size. phi is
   are, concatenated, in place of the mean.
 
 Reading the count is our choice (the authors' code computes the number of neighbours sensed
-beside the mean); so is weighting the other features by the RBFs. The tanh layers are
-`CompiledTanh`: tanh to within half an ulp by a compiled kernel in float32 on the CPU (equal to
-torch's but for about 0.1 % of elements, by one ulp), a sixth of the update's time by torch's.
+beside the mean); so is weighting the other features by the RBFs.
 """
 
 import math
@@ -30,7 +28,6 @@ import math
 import torch
 from torch import nn
 
-from swarmcomm.learn.accelerate.tanh import CompiledTanh
 from swarmcomm.learn.models.history import PairwiseWindowNet
 from swarmcomm.learn.models.registry import NetworkShape
 from swarmcomm.protocols.registry import SetLayout
@@ -135,13 +132,13 @@ class SetHistoryNet(PairwiseWindowNet):
         self.reduce = reduce
         self.pair_encoder = nn.Sequential(
             nn.Linear(reduced_dim, shape.pair_hidden),
-            CompiledTanh(),
+            nn.Tanh(),
             nn.Linear(shape.pair_hidden, shape.pair_embedding),
-            CompiledTanh(),
+            nn.Tanh(),
         )
         self.head = nn.Sequential(
             nn.Linear(shape.history * shape.pair_embedding, shape.head_hidden),
-            CompiledTanh(),
+            nn.Tanh(),
             nn.Linear(shape.head_hidden, shape.out_dim),
         )
 
