@@ -58,7 +58,7 @@ def evader_directions(evader: np.ndarray, robots: np.ndarray, arena_size: float)
     gap = np.maximum(distances[arenas, nearest], 1e-12)
     eta_h = towards / gap[:, None]
     eta_v = np.stack([-eta_h[:, 1], eta_h[:, 0]], axis=1)
-    low, high = bisector_interval(evader, offsets, nearest, eta_v, arena_size)
+    low, high = bisector_interval(evader, offsets, nearest, towards, eta_v, arena_size)
     length = high - low
     below = np.clip(-low, 0.0, length)  # l: the edge's part on the -eta_v side
     alpha_h = -length / 2
@@ -75,6 +75,7 @@ def bisector_interval(
     evader: np.ndarray,
     offsets: np.ndarray,
     nearest: np.ndarray,
+    towards: np.ndarray,
     eta_v: np.ndarray,
     arena_size: float,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +84,6 @@ def bisector_interval(
     other robot (``s * 2 eta_v.o <= |o|^2 - x.o`` for each robot offset ``o``) and inside the
     walls."""
     arenas = np.arange(len(evader))
-    towards = offsets[arenas, nearest]
     slope = 2 * np.einsum("ek,enk->en", eta_v, offsets)  # [E, N]
     room = np.einsum("enk,enk->en", offsets, offsets) - np.einsum("ek,enk->en", towards, offsets)
     slope[arenas, nearest] = 0.0  # the nearest robot's own bisector: no bound along it
@@ -180,8 +180,7 @@ class PursuitTask(TaskBase):
     @staticmethod
     def _caught(scene: Scene) -> np.ndarray:
         if scene.task_state is None:  # a scene made outside an episode: judged by its poses
-            distance = nearest_robot_distance(scene.positions, scene.points[:, 0])
-            return distance < CAPTURE_DISTANCE
+            return nearest_robot_distance(scene.positions, scene.points[:, 0]) < CAPTURE_DISTANCE
         return np.asarray(scene.task_state, dtype=bool)
 
     def draw(
@@ -189,5 +188,5 @@ class PursuitTask(TaskBase):
     ) -> None:
         """The evader, a red disc (dark once caught)."""
         evader = points[0]
-        caught = np.linalg.norm(positions - evader, axis=-1).min() < CAPTURE_DISTANCE
+        caught = nearest_robot_distance(positions[None], points[:, 0])[0] < CAPTURE_DISTANCE
         canvas.disc(evader, EVADER_RADIUS, CAUGHT_COLOR if caught else EVADER_COLOR)
