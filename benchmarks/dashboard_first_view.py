@@ -19,7 +19,8 @@ page and the paper grid's Learning curves there:
 
 ``--watch`` serves it as ``platform dashboard --watch`` does (Streamlit watching the sources);
 ``--later 20`` adds a third visit 20 s after the second, as a user comes back to a page (the
-store's reads are cached for 10 s).
+store's reads are cached for 10 s); ``--rounds 5`` starts five servers one after another and
+adds each visit's median and range over them (a fresh browser's timings vary by a second).
 """
 
 import argparse
@@ -100,6 +101,9 @@ def main() -> None:
         default=0.0,
         help="also visit both pages again after this many seconds (the pages' caches older)",
     )
+    parser.add_argument(
+        "--rounds", type=int, default=1, help="start this many servers, one after another"
+    )
     args = parser.parse_args()
     if CHROMIUM is None:
         sys.exit("needs chromium (apt-get install -y chromium)")
@@ -113,44 +117,61 @@ def main() -> None:
             os.environ["SWARMCOMM_RESULTS"] = str(root / "results")
             fill(root, args.runs, args.iterations)
             sweep, table_marker = "bench", "bench · paper"
-        port = free_port()
-        server = subprocess.Popen(
-            [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)]
-            + ["--watch"] * args.watch,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        try:
-            started = time.perf_counter()
-            while True:
+        times: dict[tuple[str, str], list[float]] = {}
+        for _ in range(args.rounds):
+            for key, seconds in one_server(args, sweep, table_marker).items():
+                times.setdefault(key, []).append(seconds)
+        if args.rounds > 1:
+            print(f"over {args.rounds} servers: median [min, max]")
+            for (visit, name), values in times.items():
+                low, mid, high = np.min(values), np.median(values), np.max(values)
+                print(f"{visit:12s} {name:16s} {mid:6.1f} s [{low:.1f}, {high:.1f}]")
+
+
+def one_server(args: argparse.Namespace, sweep: str, table_marker: str) -> dict:
+    """Start a dashboard server on the store, time its pages' visits in new browsers, stop
+    it: (visit, page) -> seconds, each also printed."""
+    times = {}
+    port = free_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "swarmcomm.cli", "dashboard", "--port", str(port)]
+        + ["--watch"] * args.watch,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        started = time.perf_counter()
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health") as r:
+                    if r.read() == b"ok":
+                        break
+            except OSError:
+                time.sleep(0.2)
+        print(f"server healthy after {time.perf_counter() - started:.1f} s")
+        base = f"http://127.0.0.1:{port}"
+        pages = [
+            ("Sweeps", f"{base}/", table_marker),  # the page `platform dashboard` opens
+            ("Learning curves", f"{base}/?page=Learning+curves&sweep={sweep}", "plotly"),
+        ]
+        visits = [("first view", 0.0), ("second visit", 0.0)]
+        if args.later:
+            visits.append((f"{args.later:.0f} s later", args.later))
+        for visit, wait in visits:
+            time.sleep(wait)
+            for name, url, marker in pages:
+                chrome = Browser()  # a new browser: a new Streamlit session
                 try:
-                    with urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health") as r:
-                        if r.read() == b"ok":
-                            break
-                except OSError:
-                    time.sleep(0.2)
-            print(f"server healthy after {time.perf_counter() - started:.1f} s")
-            base = f"http://127.0.0.1:{port}"
-            pages = [
-                ("Sweeps", f"{base}/", table_marker),  # the page `platform dashboard` opens
-                ("Learning curves", f"{base}/?page=Learning+curves&sweep={sweep}", "plotly"),
-            ]
-            visits = [("first view", 0.0), ("second visit", 0.0)]
-            if args.later:
-                visits.append((f"{args.later:.0f} s later", args.later))
-            for visit, wait in visits:
-                time.sleep(wait)
-                for name, url, marker in pages:
-                    chrome = Browser()  # a new browser: a new Streamlit session
-                    try:
-                        seconds = chrome.seconds_until(url, marker)
-                    finally:
-                        chrome.close()
-                    print(f"{visit:12s} {name:16s} {seconds:6.1f} s")
-        finally:
-            os.killpg(server.pid, signal.SIGTERM)
-            server.wait(timeout=30)
+                    seconds = chrome.seconds_until(url, marker)
+                finally:
+                    chrome.close()
+                times[visit, name] = seconds
+                print(f"{visit:12s} {name:16s} {seconds:6.1f} s")
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=30)
+    return times
 
 
 if __name__ == "__main__":

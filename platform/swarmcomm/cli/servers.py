@@ -1,6 +1,7 @@
 """``platform ui`` and ``dashboard``: the MLflow browser and the Streamlit dashboard."""
 
 import argparse
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -85,13 +86,28 @@ def run_ui(args: argparse.Namespace) -> int:
 
 DASHBOARD_APP = Path(__file__).resolve().parents[3] / "dashboards" / "app.py"
 # Streamlit runs the app's script when the first browser connects; the modules it imports are
-# imported once per server. Importing them before the server starts makes the first view fast.
+# imported once per server. Importing them before the server starts, and doing there what
+# the first view would do first (`warm_dashboard`), makes the first view fast.
 DASHBOARD_PRELOAD = (
     "import sys; import swarmcomm.analysis, swarmcomm.analysis.figures, "
     "swarmcomm.runs.invocations, swarmcomm.runs.baselines, torch, plotly.graph_objects, "
-    "mlflow.store.tracking.sqlalchemy_store, streamlit; "
+    "mlflow.store.tracking.sqlalchemy_store, pandas.io.formats.style, streamlit; "
+    "from swarmcomm.cli.servers import warm_dashboard; warm_dashboard(sys.argv[-1]); "
     "from streamlit.web.cli import main; sys.argv[0] = 'streamlit'; sys.exit(main())"
 )
+
+
+def warm_dashboard(uri: str) -> None:
+    """In the dashboard's server process, before it serves: open the store ``uri`` (MLflow
+    keeps its engine and schema check per process) and read the sweeps' records (kept per
+    process by `swarmcomm.runs.invocations`), which every page's first view needs: about a
+    second of the server's first view. A store that does not open is left to the page, which
+    says why."""
+    from swarmcomm.analysis import recorded_sweeps
+    from swarmcomm.runs.tracking import open_store
+
+    with contextlib.suppress(Exception):  # the page reports it, in its words, to the browser
+        recorded_sweeps(open_store(uri))
 
 
 def run_dashboard(args: argparse.Namespace) -> int:
