@@ -30,6 +30,25 @@ def sweep_table(uri: str) -> tuple[pd.DataFrame, bool]:
     return pd.DataFrame(rows), running
 
 
+def table_html(rows: pd.DataFrame) -> str:
+    """The sweep table as one static HTML table, counts right-aligned and no error shown blank:
+    every row in the page (none cut, no scrolling inside), drawn by the page's markdown.
+    Streamlit's table and grid elements would first have a fresh browser fetch and parse their
+    scripts and Arrow's decoder, about a second of the first view."""
+    counts = [column for column in rows.columns if column not in ("sweep", "error")]
+    cells = {"selector": "th, td", "props": "padding: 0.25rem 0.75rem; font-size: 0.875rem"}
+    styled = (
+        rows.style.format(precision=0, na_rep="")
+        .hide(axis="index")
+        .set_table_styles([cells, {"selector": "th", "props": "font-weight: 400"}])
+        .set_table_styles(
+            {column: [{"selector": "td", "props": "text-align: right"}] for column in counts},
+            overwrite=False,
+        )
+    )
+    return styled.to_html()
+
+
 def show(uri: str) -> None:
     st.header("Sweeps")
     st.caption(
@@ -47,9 +66,7 @@ def show(uri: str) -> None:
     @st.fragment(run_every=every)
     def table() -> None:
         fresh = first.pop() if first else sweep_table(uri)[0]
-        # A static table: every row in the page (none cut, no scrolling inside), and drawn
-        # without the interactive grid's script, which a fresh browser loads for a second.
-        st.table(fresh.style.format(precision=0, na_rep=""), hide_index=True)
+        st.markdown(table_html(fresh), unsafe_allow_html=True)
 
     table()
 

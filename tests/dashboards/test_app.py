@@ -1,9 +1,11 @@
 """Every dashboard page through streamlit.testing, on a store filled by a real smoke sweep."""
 
 import json
+from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from streamlit.testing.v1 import AppTest
 
@@ -36,12 +38,49 @@ def open_page(page: str, sweep: str | None = "smoke") -> AppTest:
     return at
 
 
+class TableCells(HTMLParser):
+    """The text of every cell of an HTML table, row by row (the header row first)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[list[str]] = []
+        self.cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs) -> None:
+        if tag == "tr":
+            self.rows.append([])
+        elif tag in ("td", "th"):
+            self.cell = []
+
+    def handle_endtag(self, tag) -> None:
+        if tag in ("td", "th") and self.cell is not None:
+            self.rows[-1].append("".join(self.cell).strip())
+            self.cell = None
+
+    def handle_data(self, data) -> None:
+        if self.cell is not None:
+            self.cell.append(data)
+
+
+def sweeps_table(at: AppTest) -> pd.DataFrame:
+    """The Sweeps page's table as the browser gets it (an HTML table in a markdown element),
+    counts as numbers and blank cells as missing."""
+    [html] = [m.value for m in at.markdown if "<table" in m.value]
+    parser = TableCells()
+    parser.feed(html)
+    header, *rows = parser.rows
+    table = pd.DataFrame(rows, columns=header).replace("", np.nan)
+    for column in table.columns.drop(["sweep", "error"], errors="ignore"):
+        table[column] = pd.to_numeric(table[column])
+    return table
+
+
 @pytest.mark.parametrize("page", PAGES)
 def test_every_page_renders_on_a_smoke_sweep(filled_store, monkeypatch, page):
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(filled_store / "results"))
     at = open_page(page, None if page == "Sweeps" else "smoke")
     if page == "Sweeps":
-        table = at.table[0].value
+        table = sweeps_table(at)
         smoke = table[table.sweep == "smoke · smoke · 2 seeds"].iloc[0]
         assert smoke["finished"] == 4
     if page == "Learning curves":
@@ -132,7 +171,7 @@ def test_an_empty_store_shows_friendly_messages(tmp_path, monkeypatch):
         if page != "Sweeps":
             assert any("No runs recorded" in i.value for i in at.info), page
         else:  # every experiment file, none run
-            table = at.table[0].value
+            table = sweeps_table(at)
             assert table.sweep.str.endswith("(not launched by name)").all()
             assert {name.split(" · ")[0] for name in table.sweep} >= {"paper", "smoke"}
             assert (table.finished == 0).all()
@@ -191,7 +230,7 @@ def test_a_sweep_run_with_other_seeds_shows_as_it_was_run(three_seed_store, monk
     """The store, not the experiment file (2 seeds), says what the smoke sweep holds."""
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(three_seed_store / "results"))
     at = open_page("Sweeps", None)
-    table = at.table[0].value
+    table = sweeps_table(at)
     row = table[table.sweep == "smoke · smoke · 3 seeds"].iloc[0]
     assert (row["cells"], row["finished"]) == (6, 6)
     assert not table.sweep.str.startswith("smoke · smoke · 2 seeds").any()
@@ -248,7 +287,7 @@ def test_an_empty_store_offers_the_reference_results_and_imports_them(
     assert f"`platform import {reference}`" in offer
     at.button(key="import_reference").click().run()
     assert not at.exception, [e.message for e in at.exception]
-    table = at.table[0].value.set_index("sweep")
+    table = sweeps_table(at).set_index("sweep")
     [label] = [s for s in table.index if s.startswith("smoke ·")]
     assert table.loc[label, "finished"] == 4  # recorded as run, every cell finished
     assert not any("platform import" in i.value for i in at.info)  # the offer is gone
@@ -328,7 +367,7 @@ def test_a_sweep_of_mixed_swarm_sizes_shows_with_its_returns_per_size(tmp_path, 
     (tmp_path / "experiments" / "sizes.toml").write_text(MIXED_SIZES)
     assert main(["sweep", "sizes", "--workers", "2"]) == 0
 
-    table = open_page("Sweeps", None).table[0].value
+    table = sweeps_table(open_page("Sweeps", None))
     assert table.set_index("sweep").loc["sizes · smoke · 1 seeds", "finished"] == 2
     final = open_page("Comparison", "sizes").dataframe[0].value
     assert set(final["variant"]) == {"me-nn-n4", "me-nn-n4-8"}
@@ -365,6 +404,6 @@ def test_an_experiment_file_that_does_not_load_is_listed_with_its_error(
     (tmp_path / "typo.toml").write_text(
         'budget = "smoke"\n[grid]\ntask = ["edge"]\nprotocl = ["2d"]\n'
     )
-    table = open_page("Sweeps", None).table[0].value.set_index("sweep")
+    table = sweeps_table(open_page("Sweeps", None)).set_index("sweep")
     assert "protocl" in table.loc["typo", "error"]
     assert table.loc["smoke · smoke · 2 seeds", "finished"] == 4  # the recorded sweep still

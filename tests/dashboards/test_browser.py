@@ -218,7 +218,7 @@ def test_the_paper_panels_line_up_and_no_toolbar_covers_a_title(
 
 
 SWEEP_ROWS = """(() => {
-  const table = document.querySelector('[data-testid="stTable"] table');
+  const table = document.querySelector('[data-testid="stMarkdownContainer"] table');
   if (!table) return null;
   const rows = [...table.querySelectorAll('tbody tr')];
   const bottom = table.parentElement.getBoundingClientRect().bottom;
