@@ -5,12 +5,16 @@ point by point, and then used as a user would: by a sweep, `status`, `evaluate` 
 """
 
 import json
+import math
 import shutil
+import sqlite3
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
+from mlflow.entities import Metric
 from mlflow.tracking import MlflowClient
 
 from helpers import client_for, tracking_server
@@ -24,6 +28,7 @@ from swarmcomm.runs.archive import (
     import_archive,
     read_run_file,
 )
+from swarmcomm.runs.archive.importing import insert_new_metrics, log_metrics_by_batches
 from swarmcomm.runs.executors import LocalExecutor
 from swarmcomm.runs.invocations import recorded_invocations
 from swarmcomm.runs.registry import load_sweep, unique_cells
@@ -134,6 +139,65 @@ def test_import_recreates_every_run_point_by_point(filled_store, archived, store
     assert {c.key for c in invocation.sweep.cells} == set(originals)
     for copy in copies.values():
         assert copy.data.tags["mlflow.parentRunId"] == invocation.run_id
+
+
+def tricky_points() -> list[Metric]:
+    """2,400 points over three batches of MLflow's: NaN, both infinities, a point repeated in
+    its batch, steps logged twice (later timestamp; same timestamp, larger value) and a key
+    whose latest step is not its last point."""
+    rng = np.random.default_rng(0)
+    points = [
+        Metric("return_mean", float(v), 1000 + s, s) for s, v in enumerate(rng.normal(size=800))
+    ]
+    points += [Metric("edges", float(v), 5000, s) for s, v in enumerate(rng.normal(size=790))]
+    points[10] = Metric("return_mean", math.nan, 1010, 10)
+    points[11] = Metric("return_mean", math.inf, 1011, 11)
+    points[12] = Metric("return_mean", -math.inf, 1012, 12)
+    points.insert(20, points[19])  # repeated within its batch: kept once
+    points += [Metric("edges", 0.5, 5001, 789), Metric("edges", 2.5, 5001, 789)]  # ties
+    points += [Metric("edges", 9.0, 4000, 3)]  # logged last, not the latest
+    points += [Metric("too_close", math.nan, 7000, s) for s in range(790, 798)]  # NaN latest
+    return points
+
+
+def metric_rows(db: Path, run_id: str) -> tuple[list, list]:
+    """The run's rows of MLflow's metrics and latest_metrics tables, sorted."""
+    with sqlite3.connect(db) as connection:
+        return tuple(
+            sorted(
+                connection.execute(
+                    f"SELECT key, value, timestamp, step, is_nan FROM {table} WHERE run_uuid = ?",
+                    (run_id,),
+                ).fetchall()
+            )
+            for table in ("metrics", "latest_metrics")
+        )
+
+
+def test_an_imports_one_insert_writes_the_rows_mlflows_batches_write(tmp_path):
+    """The import's metrics on a local store (`insert_new_metrics`) against the same points
+    through MLflow's `log_batch`, in two runs of one real sqlite store: the same rows in both
+    metric tables, and the same latest values and histories through MLflow."""
+    from swarmcomm.runs.tracking import open_store
+
+    db = tmp_path / "mlflow.db"
+    client = open_store(f"sqlite:///{db}")
+    experiment = client.create_experiment("metrics")
+    batched, inserted = (client.create_run(experiment).info.run_id for _ in range(2))
+    points = tricky_points()
+    log_metrics_by_batches(client, batched, points)
+    insert_new_metrics(client._tracking_client.store, inserted, points)
+    rows, latest = metric_rows(db, inserted)
+    assert (rows, latest) == metric_rows(db, batched)
+    assert len(rows) == len(points) - 1 and len(latest) == 3
+    by_key = {key: (value, timestamp, step) for key, value, timestamp, step, _ in latest}
+    assert by_key["edges"] == (2.5, 5001, 789)
+    ours, theirs = client.get_run(inserted).data.metrics, client.get_run(batched).data.metrics
+    assert ours.keys() == theirs.keys() and math.isnan(ours["too_close"])
+    assert {k: v for k, v in ours.items() if k != "too_close"} == {
+        k: v for k, v in theirs.items() if k != "too_close"
+    }
+    assert repr(histories(client, inserted)) == repr(histories(client, batched))  # NaN too
 
 
 def cell_name(run) -> str:

@@ -6,7 +6,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import sqlalchemy
 from mlflow.entities import Metric, Param
+from mlflow.store.tracking.dbmodels.models import SqlLatestMetric, SqlMetric
+from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.runs.archive.files import (
@@ -252,6 +255,9 @@ def imported_name(record: RunRecord) -> str | None:
 
 
 def _log_metrics(client: MlflowClient, run_id: str, metrics: dict[str, dict[str, list]]) -> None:
+    """Archived metric histories of keys the run holds no points of: in one insert on a local
+    sqlite store, else by MLflow's batches (which a remote store's client retries through an
+    outage)."""
     points = [
         Metric(name, float(value), int(timestamp), int(step))
         for name, history in metrics.items()
@@ -259,8 +265,51 @@ def _log_metrics(client: MlflowClient, run_id: str, metrics: dict[str, dict[str,
             history["step"], history["value"], history["timestamp"], strict=True
         )
     ]
+    store = client._tracking_client.store  # the store MLflow opened for this client
+    if isinstance(store, SqlAlchemyStore) and store.db_type == "sqlite":
+        insert_new_metrics(store, run_id, points)
+    else:
+        log_metrics_by_batches(client, run_id, points)
+
+
+def log_metrics_by_batches(client: MlflowClient, run_id: str, points: list[Metric]) -> None:
+    """``points`` through MLflow's `log_batch`, at most its limit of metrics a call."""
     for start in range(0, len(points), METRICS_PER_BATCH):
         client.log_batch(run_id, metrics=points[start : start + METRICS_PER_BATCH])
+
+
+def insert_new_metrics(store: SqlAlchemyStore, run_id: str, points: list[Metric]) -> None:
+    """The rows `log_metrics_by_batches` makes, in one transaction, for points of keys the run
+    holds none of (a new run's, or the new keys of a later record).
+
+    MLflow's `log_batch` builds an ORM object per point and compares each with the key's
+    latest value: most of an import's time (about two thirds of a reference import's). Here
+    MLflow's own table models take the rows at once, by its rules: a repeated point kept
+    once, NaN stored as 0 with its flag, infinities as the largest floats, and a key's latest
+    value the first point of the largest (step, timestamp, stored value). Tested against
+    `log_metrics_by_batches`, row for row.
+    """
+    rows, latest = [], {}
+    for point in dict.fromkeys(points):  # MLflow keeps a repeated point once
+        is_nan, value = store.sanitize_metric_value(point.value)
+        row = {
+            "run_uuid": run_id,
+            "key": point.key,
+            "value": value,
+            "timestamp": point.timestamp,
+            "step": point.step,
+            "is_nan": is_nan,
+        }
+        rows.append(row)
+        best = latest.get(point.key)
+        order = (point.step, point.timestamp, value)
+        if best is None or order > (best["step"], best["timestamp"], best["value"]):
+            latest[point.key] = row
+    if not rows:
+        return
+    with store.ManagedSessionMaker() as session:  # committed as it closes
+        session.execute(sqlalchemy.insert(SqlMetric), rows)
+        session.execute(sqlalchemy.insert(SqlLatestMetric), list(latest.values()))
 
 
 def _log_artifacts(client: MlflowClient, run_id: str, artifacts: dict[str, bytes]) -> None:
