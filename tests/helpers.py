@@ -22,6 +22,24 @@ from swarmcomm.runs.sweep import run_sweep
 from swarmcomm.runs.tracking import open_store
 
 
+def kernel_paths_experiment(seeds: int) -> str:
+    """An experiment file: edge/2d h2 at the smoke budget on the native CPU kernels (the
+    baseline) and on the narrowest ones, ``seeds`` seeds each."""
+    return f"""
+description = "edge/2d h2, tiny, native vs narrow kernels"
+budget = "smoke"
+seeds = {seeds}
+baseline = "native"
+[overrides]
+task = "edge"
+protocol = "2d"
+history = 2
+[arms.native]
+[arms.narrow]
+kernel_paths = "narrow"
+"""
+
+
 def random_swarm(rng: np.random.Generator, n_envs: int = 6, n_agents: int = 12, size: float = 0.6):
     """Random (possibly overlapping) positions [E, N, 2] and angles [E, N]."""
     positions = rng.uniform(0.0, size, size=(n_envs, n_agents, 2))

@@ -12,6 +12,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 from PIL import Image
 
+from helpers import kernel_paths_experiment
 from swarmcomm.analysis.report import block, replace_blocks
 from swarmcomm.cli import main
 
@@ -56,7 +57,6 @@ protocol = "2dsp"
 [arms.central]
 critic = "central"
 """
-
 # The representation grid (`ReportSpec.representations` names mean-embeddings), made tiny: the
 # edge task's histogram and the three set networks, on 10 robots and on 5 and 10 together.
 TINY_REPRESENTATIONS = """
@@ -127,13 +127,16 @@ def reproduced(tmp_path_factory) -> Reproduced:
     (panel / "tiny-panel.toml").write_text('include = ["link-obs"]\n')
     (experiments / "tiny-me-edge.toml").write_text(TINY_REPRESENTATIONS)
     (experiments / "mean-embeddings.toml").write_text('include = ["tiny-me-edge"]\n')
+    # the kernel-paths check (`ReportSpec.departure_sweeps` names it), made tiny: the smoke
+    # grid's edge/2d h2 cells (no training) and the same on the narrowest CPU kernels
+    (experiments / "kernel-paths.toml").write_text(kernel_paths_experiment(seeds=2))
     report = tmp_path / "REPRODUCTION.md"
     figures = tmp_path / "figures"
     args = ["reproduce", "--budget", "smoke", "--seeds", "2", "--workers", "2"]
     args += ["--agents", "3,6", "--episodes", "2", "--report", str(report)]
     args += ["--figures", str(figures), "--supplement", "tiny-link"]
     args += ["--supplement", "tiny-ablation", "--supplement", str(panel / "tiny-panel.toml")]
-    args += ["--supplement", "mean-embeddings"]
+    args += ["--supplement", "mean-embeddings", "--supplement", "kernel-paths"]
     result = Reproduced(tmp_path, report, figures, args, "")
     with pytest.MonkeyPatch.context() as monkeypatch:
         result.use(monkeypatch)
@@ -180,6 +183,20 @@ def test_reproduce_runs_the_grid_and_writes_the_report(reproduced, monkeypatch):
         ("central", "critic=central", "2"),
     ]
     assert ablation[0][4] == "" and re.fullmatch(r"[+-]\d+\.\d \[.*\]", ablation[1][4])
+    kernels = table_rows(text, "ablation-kernel-paths")
+    assert [(row[0], row[1], row[2]) for row in kernels] == [
+        ("native", "(the baseline)", "2"),
+        ("narrow", "kernel_paths=narrow", "2"),
+    ]
+    floats = re.search(
+        r"policy's std differs at all from the `native` run of the same seed: (.*?)\. ", text
+    )
+    # the floats part at the first or second update (in its smoke budget's two iterations)
+    assert re.fullmatch(r"narrow: seed 0 at iteration [12], seed 1 at iteration [12]", floats[1])
+    returns = re.search(r"training return differs at all .*?: (.*?)\.\n", text)
+    assert re.fullmatch(
+        r"narrow: seed 0 (at iteration \d|never), seed 1 (at .*|never)", returns.group(1)
+    )
     bounds = table_rows(text, "bounds-tiny-ablation")
     assert [(row[0], row[1]) for row in bounds[:3]] == [
         ("scripted chain", str(n)) for n in (3, 5, 6)

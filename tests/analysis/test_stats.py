@@ -6,6 +6,7 @@ from swarmcomm.analysis import (
     bootstrap_ci,
     check_claims,
     compare,
+    departures,
     final_performance,
     final_trend,
     final_values,
@@ -196,3 +197,35 @@ def test_the_curves_std_is_each_groups_series_std_to_the_bit(rng):
         grouped = values.groupby("group")["value"]
         expected = grouped.agg(lambda v: v.std(ddof=1) if len(v) > 1 else 0.0).to_numpy()
         np.testing.assert_array_equal(group_std(grouped), expected)
+
+
+def test_departures_give_the_first_iteration_where_a_seed_parts_from_the_baselines_seed():
+    runs = pd.DataFrame(
+        {
+            "part": "p",
+            "variant": ["native", "native", "narrow", "narrow", "same"],
+            "seed": [0, 1, 0, 1, 1],
+            "run_id": ["n0", "n1", "w0", "w1", "s1"],
+        }
+    )
+    values = {
+        "n0": [-273.875, -72.1, 10.0],
+        "n1": [5.0, 6.0, 7.0],
+        "w0": [-273.875, -74.6, 10.0],  # parts at the second iteration, equal again later
+        "w1": [5.0 + 1e-12, 6.0, 7.0],  # the smallest difference counts
+        "s1": [5.0, 6.0, 7.0],  # identical: never parts
+    }
+    histories = pd.DataFrame(
+        [
+            {"run_id": r, "metric": "return_mean", "step": i, "value": v}
+            for r, vs in values.items()
+            for i, v in enumerate(vs)
+        ]
+    )
+    parted = departures(runs, histories, "native")
+    assert parted[["variant", "seed"]].values.tolist() == [
+        ["narrow", 0],
+        ["narrow", 1],
+        ["same", 1],
+    ]
+    assert parted.step.tolist()[:2] == [1, 0] and np.isnan(parted.step.iloc[2])

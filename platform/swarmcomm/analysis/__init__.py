@@ -22,6 +22,7 @@ from swarmcomm.analysis.runs import (
 from swarmcomm.analysis.stats import (
     bootstrap_ci,
     compare,
+    departures,
     final_performance,
     final_trend,
     final_values,
@@ -42,6 +43,7 @@ __all__ = [
     "check_supplement_claims",
     "curve_metrics",
     "compare",
+    "departures",
     "final_performance",
     "final_trend",
     "plateau_gains",

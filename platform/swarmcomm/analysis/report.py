@@ -313,6 +313,29 @@ def ablation_table(
     return markdown_table(rows, columns)
 
 
+DEPARTED_METRICS = {"policy_std": "policy's std", "return_mean": "training return"}
+
+
+def departures_text(parted: dict[str, pd.DataFrame], baseline: str) -> str:
+    """Where each arm's seeds part from ``baseline``'s, one sentence per metric (`departures`
+    frames by metric: the policy's std, a float every update changes, then the return)."""
+    sentences = []
+    for metric, frame in parted.items():
+        arms = []
+        for variant, group in frame.groupby("variant", sort=False):
+            seeds = ", ".join(
+                f"seed {int(row.seed)} "
+                + ("never" if pd.isna(row.step) else f"at iteration {int(row.step)}")
+                for row in group.itertuples()
+            )
+            arms.append(f"{variant}: {seeds}")
+        sentences.append(
+            f"The first iteration where a seed's {DEPARTED_METRICS.get(metric, metric)} differs "
+            f"at all from the `{baseline}` run of the same seed: {'; '.join(arms)}."
+        )
+    return " ".join(sentences)
+
+
 def bounds_table(rows: list[dict[str, float]], task: str) -> str:
     """Reference controllers on several swarm sizes: rows controller, agents, metrics."""
     metrics = task_metrics(task)

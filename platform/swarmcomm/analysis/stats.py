@@ -103,6 +103,24 @@ def final_trend(
     return trend.dropna(subset=["value"])
 
 
+def departures(
+    runs: pd.DataFrame, histories: pd.DataFrame, baseline: str, metric: str = "return_mean"
+) -> pd.DataFrame:
+    """Per run of a variant other than ``baseline``: the first iteration (step) at which its
+    ``metric`` is not exactly the baseline's run of the same part and seed (columns part,
+    variant, seed, step; step NaN where the two agree on every iteration both have). Runs of
+    one config, code and kernel paths never depart: training is deterministic."""
+    points = _per_run(runs, histories, metric)
+    base = points[points.variant == baseline][["part", "seed", "step", "value"]]
+    others = points[points.variant != baseline].merge(
+        base, on=["part", "seed", "step"], suffixes=("", "_baseline")
+    )
+    differing = others[others["value"] != others["value_baseline"]]
+    first = differing.groupby([*GROUP, "seed"])["step"].min()
+    pairs = others[[*GROUP, "seed"]].drop_duplicates().set_index([*GROUP, "seed"])
+    return pairs.join(first).reset_index().sort_values([*GROUP, "seed"], ignore_index=True)
+
+
 def plateau_gains(
     runs: pd.DataFrame,
     histories: pd.DataFrame,

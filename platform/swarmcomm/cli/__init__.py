@@ -45,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     141 when the reader of its output went away (``platform list | head``)."""
     try:
         args = build_parser().parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # to start the command again
     except PluginError as error:  # a broken plugin, met while checking a task or protocol
         print(f"platform: error: {error}", file=sys.stderr)
         return 2

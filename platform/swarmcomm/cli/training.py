@@ -2,6 +2,8 @@
 
 import argparse
 import contextlib
+import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,6 +23,12 @@ from swarmcomm.cli.options import (
 )
 from swarmcomm.cli.progress import make_progress, progress_bar
 from swarmcomm.learn.config import CRITICS, UPDATE_BACKENDS
+from swarmcomm.learn.devices import (
+    KERNEL_PATH_VARIABLES,
+    KERNEL_PATHS,
+    kernel_paths_environment,
+    process_kernel_paths,
+)
 from swarmcomm.runs import stopping
 from swarmcomm.runs.stopping import SignalStop
 
@@ -38,6 +46,7 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
         "critic": list(CRITICS),
         "network": LazyChoices(network_names),
         "update_backend": list(UPDATE_BACKENDS),
+        "kernel_paths": list(KERNEL_PATHS),
     }
     add_config_fields(train, choices)
     train.set_defaults(func=run_train)
@@ -78,8 +87,11 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
 def run_train(args: argparse.Namespace) -> int:
     from swarmcomm.learn import TrainConfig, budget
     from swarmcomm.runs import train as runs_train
+    from swarmcomm.runs.tracking import open_store
 
     if args.resume:
+        params = open_store(args.tracking_uri).get_run(args.resume).data.params
+        start_with_kernel_paths(params.get("kernel_paths", "native"), args.argv)
         with stopping.handling(), resumable_hint(args.resume), make_progress() as progress:
             run_id = runs_train.resume(
                 args.resume,
@@ -99,6 +111,7 @@ def run_train(args: argparse.Namespace) -> int:
             args.n_envs, settings.get("episodes_per_iter", 0) // args.n_envs * args.n_envs
         )
     config = TrainConfig().with_overrides(**settings)
+    start_with_kernel_paths(config.kernel_paths, args.argv)
     started: list[str] = []
     with stopping.handling(), resumable_hint(started), make_progress() as progress:
         run_id = runs_train.train(
@@ -112,6 +125,20 @@ def run_train(args: argparse.Namespace) -> int:
     print(f"run {run_id} finished ({config.iterations} iterations)")
     print(run_id)
     return 0
+
+
+def start_with_kernel_paths(kernel_paths: str, argv: list[str]) -> None:
+    """Return if this process was started with ``kernel_paths``'s variables; else run the
+    command ``argv`` again in its place, in a process that is (the kernels' paths are chosen
+    when torch and numba load, so they cannot change in this one)."""
+    if process_kernel_paths() == kernel_paths:
+        return
+    environment = {k: v for k, v in os.environ.items() if k not in KERNEL_PATH_VARIABLES}
+    environment.update(kernel_paths_environment(kernel_paths))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    command = [sys.executable, "-m", "swarmcomm.cli", *argv]
+    os.execve(sys.executable, command, environment)
 
 
 @contextlib.contextmanager

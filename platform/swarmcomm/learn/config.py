@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields, replace
 from functools import cache
 from typing import TYPE_CHECKING
 
-from swarmcomm.learn.devices import check_device_name
+from swarmcomm.learn.devices import check_device_name, kernel_paths_environment
 from swarmcomm.learn.models.registry import check_fit, get_network
 
 if TYPE_CHECKING:  # the environment (the simulator, numba, scipy) loads on first use
@@ -21,6 +21,7 @@ KEYED_FROM_DEFAULT = {
     "network_options": {},
     "update_backend": "auto",
     "max_neighbours": 32,
+    "kernel_paths": "native",
 }
 """Fields added after run keys were first recorded: a run key leaves each out at this default
 value, so every cell recorded before keeps its key (`swarmcomm.runs.registry.run_key`)."""
@@ -171,6 +172,10 @@ class TrainConfig:
     update_backend: str = "auto"
     """how the update is computed: autograd (any network), fast (the accelerators, for the
     networks they support), auto (fast where supported, else autograd)"""
+    kernel_paths: str = "native"
+    """the CPU kernels' instruction paths: native (the CPU's widest), narrow (those of a CPU
+    without AVX2, on any x86-64; `swarmcomm.learn.devices.KERNEL_PATHS`). Floats differ
+    between the two, so it is part of a run's key; the training process is started with it"""
     checkpoint_every: int = 10
     """iterations between checkpoints"""
     torch_threads: int = 1
@@ -218,6 +223,7 @@ class TrainConfig:
                 f"update_backend must be one of {', '.join(UPDATE_BACKENDS)}, "
                 f"got {self.update_backend!r}"
             )
+        kernel_paths_environment(self.kernel_paths)  # a known name
         if not isinstance(self.network, str):
             raise ValueError(f"network must be a network's name, got {self.network!r}")
         if not isinstance(self.network_options, dict):

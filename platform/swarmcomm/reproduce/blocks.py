@@ -9,7 +9,7 @@ from dataclasses import replace
 import pandas as pd
 from mlflow import MlflowClient
 
-from swarmcomm.analysis import final_values, metric_histories
+from swarmcomm.analysis import departures, final_values, metric_histories
 from swarmcomm.analysis.claims import (
     Claim,
     margin_sensitivity,
@@ -22,6 +22,7 @@ from swarmcomm.analysis.report import (
     bounds_table,
     claims_table,
     config_changes,
+    departures_text,
     duration,
     final_table,
     markdown_table,
@@ -292,9 +293,16 @@ def ablation_block(
         rows.append({"variant": cell.variant, "seed": cell.seed, **evaluated[0]})
     variants = part_variants(sweep, sweep.name)
     task = baseline["task"]
-    return ablation_table(
+    table = ablation_table(
         finals, sweep.name, variants, sweep.baseline, changes, pd.DataFrame(rows), task
     )
+    if sweep.name not in ctx.spec.departure_sweeps:
+        return table
+    parted = {
+        metric: departures(finished, extra, sweep.baseline, metric)
+        for metric in ("policy_std", "return_mean")
+    }
+    return table + "\n\n" + departures_text(parted, sweep.baseline)
 
 
 def bounds_block(ctx: Context, config: TrainConfig) -> str:

@@ -39,6 +39,10 @@ class ReportSpec:
             each of ``representation_sizes`` next to random commands, and the follow-up's
             claims (`swarmcomm.analysis.claims.representation_claims`).
         representation_sizes: the swarm sizes those policies are evaluated on.
+        departure_sweeps: ablations whose block also says, per arm and seed, the first
+            iteration where its training return differs from the baseline's same seed
+            (`swarmcomm.analysis.stats.departures`): for arms that change no setting, only
+            the floats (the kernel paths).
         weight_sharing: the archived record of `benchmarks/weight_sharing.py` (a path
             relative to the report's folder) for block ``weight-sharing``; None: no block.
         template: the report's text before its first generation.
@@ -58,6 +62,7 @@ class ReportSpec:
     weight_sharing: str | None = None
     representations: tuple[str, ...] = ()
     representation_sizes: tuple[int, ...] = (5, 10, 20, 40, 100)
+    departure_sweeps: tuple[str, ...] = ()
     template: str = "# Reproduction\n"
 
 
@@ -76,6 +81,7 @@ PAPER = ReportSpec(
     ),
     weight_sharing="results/reference/benchmarks/weight-sharing.json",
     representations=("mean-embeddings",),
+    departure_sweeps=("kernel-paths",),
     template=(
         "# Reproducing the paper\n\n"
         "Regenerate everything below with `platform reproduce` (see the commands in the README).\n"

@@ -12,6 +12,7 @@ from functools import partial
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig
+from swarmcomm.learn.devices import set_kernel_paths
 from swarmcomm.plugins import import_modules
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import NEVER_STARTED_TAG, REASON_TAG, CellState, cell_run_name
@@ -116,9 +117,11 @@ def _train_cell(job: CellJob) -> str:
     )
 
 
-def init_worker() -> None:
-    """Initializer of a local worker process: it ends with its launcher (`watch_parent`), and a
-    signal stops its cell at its last checkpoint (`stopping.install`)."""
+def init_worker(kernel_paths: str = "native") -> None:
+    """Initializer of a local worker process: it trains cells of ``kernel_paths`` (set before
+    anything loads torch), ends with its launcher (`watch_parent`), and a signal stops its cell
+    at its last checkpoint (`stopping.install`)."""
+    set_kernel_paths(kernel_paths)
     watch_parent()
     stopping.install(at_second=stopping.ignore)
 

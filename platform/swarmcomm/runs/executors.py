@@ -1,6 +1,8 @@
 """Where sweep cells run: a local process pool or a Ray cluster.
 
-An executor offers ``submit(fn, job) -> concurrent.futures.Future`` and ``max_workers``.
+An executor offers ``submit(fn, job, kernel_paths) -> concurrent.futures.Future`` and
+``max_workers``; ``kernel_paths`` (`TrainConfig.kernel_paths`) is the environment the job's
+process starts with.
 
 GPUs: local workers all see the machine's GPUs, so with one GPU every worker trains on it (a
 cell needs a few hundred MB of GPU memory). A Ray task sees a GPU only when it asks for one
@@ -15,30 +17,37 @@ import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
+from swarmcomm.learn.devices import kernel_paths_environment
 from swarmcomm.runs.cell_worker import init_worker
 
 
 class LocalExecutor:
-    """A pool of ``workers`` processes (default: one per core), started fresh (spawn)."""
+    """Pools of ``workers`` processes in all (default: one per core), started fresh (spawn):
+    one pool per kernel path (`TrainConfig.kernel_paths`), whose workers set it before they
+    load torch. The sweep keeps at most ``max_workers`` cells in flight over all pools."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.max_workers = workers or os.cpu_count() or 1
-        self._pool = self._new_pool()
+        self._pools: dict[str, ProcessPoolExecutor] = {}
 
-    def _new_pool(self) -> ProcessPoolExecutor:
+    def _new_pool(self, kernel_paths: str) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
             self.max_workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=init_worker,
+            initargs=(kernel_paths,),
         )
 
-    def submit(self, fn, job) -> Future:
+    def submit(self, fn, job, kernel_paths: str = "native") -> Future:
+        if kernel_paths not in self._pools:
+            self._pools[kernel_paths] = self._new_pool(kernel_paths)
+        pool = self._pools[kernel_paths]
         try:
-            return self._pool.submit(fn, job)
+            return pool.submit(fn, job)
         except BrokenProcessPool:  # a worker was killed: the pool is gone, start a new one
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = self._new_pool()
-            return self._pool.submit(fn, job)
+            pool.shutdown(wait=False, cancel_futures=True)
+            self._pools[kernel_paths] = self._new_pool(kernel_paths)
+            return self._pools[kernel_paths].submit(fn, job)
 
     def stop_workers(self) -> None:
         """Ask every worker to stop its cell at its last checkpoint (SIGTERM)."""
@@ -48,12 +57,14 @@ class LocalExecutor:
         self._signal_workers(signal.SIGKILL)
 
     def _signal_workers(self, signum: int) -> None:
-        for process in list(self._pool._processes.values()):  # private: no public list
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(process.pid, signum)
+        for pool in self._pools.values():
+            for process in list(pool._processes.values()):  # private: no public list
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(process.pid, signum)
 
     def shutdown(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        for pool in self._pools.values():
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 class RayExecutor:
@@ -96,13 +107,19 @@ class RayExecutor:
             slots = min(slots, int(gpus / gpus_per_cell + 1e-9))
         self.max_workers = min(workers, slots) if workers else slots
 
-    def submit(self, fn, job) -> Future:
+    def submit(self, fn, job, kernel_paths: str = "native") -> Future:
+        """Run ``fn(job)`` as a task; a task of other kernel paths than the cluster's processes
+        runs in a worker started with their variables (Ray's ``runtime_env``)."""
         if fn not in self._remote:
             options = {"num_cpus": 1, "max_retries": 0}
             if self.gpus_per_cell:
                 options["num_gpus"] = self.gpus_per_cell
             self._remote[fn] = self._ray.remote(**options)(fn)
-        ref = self._remote[fn].remote(job)
+        remote = self._remote[fn]
+        environment = kernel_paths_environment(kernel_paths)
+        if environment:
+            remote = remote.options(runtime_env={"env_vars": environment})
+        ref = remote.remote(job)
         self._refs.append(ref)
         return ref.future()
 

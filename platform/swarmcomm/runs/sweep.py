@@ -284,7 +284,7 @@ class _Driver:
             source.info.run_id if source else None,
         )
         self.jobs[cell.key] = job
-        self.futures[cell.key] = self.executor.submit(run_cell, job)
+        self.futures[cell.key] = self.executor.submit(run_cell, job, cell.config.kernel_paths)
         self.started_at[cell.key] = time.time()
         how = f"resumed (attempt {attempt})" if job.resume_run_id else "started"
         if source:

@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterator
 from mlflow.tracking import MlflowClient
 
 from swarmcomm.learn import TrainConfig, Trainer, evaluate_policy, load_policy
-from swarmcomm.learn.devices import cpu_tags, describe_device
+from swarmcomm.learn.devices import cpu_tags, describe_device, require_kernel_paths
 from swarmcomm.learn.trainer import planned_backend
 from swarmcomm.runs import stopping
 from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
@@ -49,6 +49,7 @@ def train(
     network the accelerators do not support) raises `Unsupported` before any run is recorded.
     """
     planned_backend(config)
+    require_kernel_paths(config.kernel_paths)
     recorder = _start_run(open_store(tracking_uri), config, experiment, tags or {}, on_start)
     _drive(lambda: Trainer(config), recorder, [], progress, log=log)
     return recorder.run_id
@@ -88,6 +89,7 @@ def continue_run(
     source's per-iteration history (not its evaluations, which are the shorter run's) and
     records the source in its ``continued_from`` tag.
     """
+    require_kernel_paths(config.kernel_paths)
     client = open_store(tracking_uri)
     state = load_checkpoint(client, source_run_id)
     if "value" not in state:
@@ -133,6 +135,7 @@ def resume(
     config = TrainConfig.from_dict(state["config"]).with_overrides(
         iterations=iterations, device=device, rollout_device=rollout_device
     )
+    require_kernel_paths(config.kernel_paths)
     recorder = RunRecorder(client, run_id)
     client.update_run(run_id, status="RUNNING")
     recorder.set_tags({"resumed_from_iteration": str(state["iteration"])})
@@ -169,6 +172,7 @@ def train_together(
     client = open_store(tracking_uri)
     for config in configs:
         planned_backend(config)
+        require_kernel_paths(config.kernel_paths)
     recorders = [
         _start_run(client, config, experiment, run_tags, None)
         for config, run_tags in zip(configs, tags, strict=True)
