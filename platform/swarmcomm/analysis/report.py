@@ -321,6 +321,8 @@ def departures_text(parted: dict[str, pd.DataFrame], baseline: str) -> str:
     frames by metric: the policy's std, a float every update changes, then the return)."""
     sentences = []
     for metric, frame in parted.items():
+        if frame.empty:  # no arm but the baseline has finished runs
+            continue
         arms = []
         for variant, group in frame.groupby("variant", sort=False):
             seeds = ", ".join(

@@ -302,7 +302,8 @@ def ablation_block(
         metric: departures(finished, extra, sweep.baseline, metric)
         for metric in ("policy_std", "return_mean")
     }
-    return table + "\n\n" + departures_text(parted, sweep.baseline)
+    text = departures_text(parted, sweep.baseline)
+    return f"{table}\n\n{text}" if text else table
 
 
 def bounds_block(ctx: Context, config: TrainConfig) -> str:
