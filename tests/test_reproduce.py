@@ -297,11 +297,12 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     reproduced.use(monkeypatch)
     archive = tmp_path / "reference"
     sweeps = ["paper", "tiny-link", "tiny-ablation", "tiny-panel", "mean-embeddings"]
+    sweeps += ["kernel-paths"]
     assert main(["archive", *sweeps, "--out", str(archive)]) == 0
     monkeypatch.setenv("SWARMCOMM_RESULTS", str(tmp_path / "fresh-clone"))
     assert main(["import", str(archive)]) == 0
     expected = generated_blocks(reproduced.text)
-    assert len(expected) == 18 and all(body.strip() for body in expected.values())
+    assert len(expected) == 19 and all(body.strip() for body in expected.values())
     report = tmp_path / "REPRODUCTION.md"
     report.write_text(replace_blocks(reproduced.text, dict.fromkeys(expected, "")))
     figures = tmp_path / "figures"

@@ -85,13 +85,16 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
 
 
 def run_train(args: argparse.Namespace) -> int:
+    from mlflow.exceptions import MlflowException
+
     from swarmcomm.learn import TrainConfig, budget
     from swarmcomm.runs import train as runs_train
     from swarmcomm.runs.tracking import open_store
 
     if args.resume:
-        params = open_store(args.tracking_uri).get_run(args.resume).data.params
-        start_with_kernel_paths(params.get("kernel_paths", "native"), args.argv)
+        with contextlib.suppress(MlflowException):  # no such run: `resume` says so
+            params = open_store(args.tracking_uri).get_run(args.resume).data.params
+            start_with_kernel_paths(params.get("kernel_paths", "native"), args.argv)
         with stopping.handling(), resumable_hint(args.resume), make_progress() as progress:
             run_id = runs_train.resume(
                 args.resume,
