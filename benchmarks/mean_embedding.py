@@ -7,7 +7,9 @@ evaluation at 100 robots.
    the paper's network on 2d (the fast path) and ``me-nn`` on the ``set`` protocol (autograd),
    iteration by iteration in turn in one process, so that both see the same machine; each
    round's ratio (me-nn / paper), and the median over rounds, with the parts (collection,
-   update).
+   update). Then the floating-point operations of one update's matrix products for each
+   (torch's counter): their ratio is what the time ratio comes to where both run their
+   products equally fast, the floor of the ratio without a smaller network.
 2. Evaluation with mean actions at ``--agents`` robots (fresh processes, one per network): the
    time per control step of ``--episodes`` arenas and the process's peak resident memory.
 """
@@ -25,6 +27,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import torch  # noqa: E402
 
 from swarmcomm.learn import TrainConfig, Trainer  # noqa: E402
+from train_iteration import MatrixFlops  # noqa: E402
 
 PAPER = {"task": "edge", "protocol": "2d", "network": "history"}
 MEAN_EMBEDDING = {"task": "edge", "protocol": "set", "network": "me-nn"}
@@ -56,6 +59,21 @@ def training(rounds: int) -> None:
         )
     print(f"me-nn / paper, median over {rounds} rounds: {statistics.median(ratios):.2f}x")
     print(f"update backends: paper {paper.backend.name}, me-nn {embedding.backend.name}")
+    paper_flops, embedding_flops = update_flops(paper), update_flops(embedding)
+    print(
+        f"matrix products in one update: paper {paper_flops / 1e9:.1f} GFLOP, me-nn "
+        f"{embedding_flops / 1e9:.1f} GFLOP ({embedding_flops / paper_flops:.2f}x; the paper "
+        "network's products on its histograms' non-zero entries are not counted)"
+    )
+
+
+def update_flops(trainer: Trainer) -> float:
+    """The floating-point operations of one update's matrix products (`MatrixFlops`)."""
+    rollouts = trainer.collect()
+    with MatrixFlops() as counter:
+        trainer.update(rollouts)
+    trainer.iteration += 1
+    return float(counter.total)
 
 
 def evaluation(settings: dict, agents: int, episodes: int, queue) -> None:

@@ -38,7 +38,7 @@ from collections import Counter  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from torch.utils._python_dispatch import TorchDispatchMode  # noqa: E402
-from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
+from torch.utils.flop_counter import flop_registry  # noqa: E402
 
 import swarmcomm.learn.trainer as trainer_module  # noqa: E402
 from swarmcomm.learn import BUDGETS, TrainConfig, Trainer, gae, trpo_step  # noqa: E402
@@ -171,10 +171,7 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
     (torch's FLOP counter, which counts the products only)."""
     trainer, rollouts = warmed_up(config)
     report_first_layer_inputs(rollouts[0])
-    counter = OpCounter()
-    flops = FlopCounterMode(
-        display=False, custom_mapping={torch.ops.aten.addmm_: inplace_addmm_flop}
-    )
+    counter, flops = OpCounter(), MatrixFlops()
     labels = {"trpo_step": "trpo_step", "fit_value": "value_fit", "gae": "gae"}
     # A GPU takes the linearized passes in one piece of rows, where a CPU takes many.
     one_piece = contextlib.nullcontext()
@@ -182,13 +179,29 @@ def count_update(config: TrainConfig) -> tuple[Counter[str], float]:
         one_piece = unittest.mock.patch.object(jacobian_module, "JACOBIAN_ROWS", sys.maxsize)
     with parts_wrapped(counter.wrap, labels), one_piece, counter, flops:
         trainer.update(rollouts)
-    return counter.counts, float(flops.get_total_flops())
+    return counter.counts, flops.total
 
 
-def inplace_addmm_flop(input_shape, a_shape, b_shape, *args, out_shape=None, **kwargs) -> int:
-    """``addmm_``'s FLOPs, as torch's counter has them for ``addmm`` (it skips the in-place one,
-    which the Fisher-vector products' Jacobian uses)."""
-    return 2 * a_shape[0] * a_shape[1] * b_shape[1]
+class MatrixFlops(TorchDispatchMode):
+    """The floating-point operations of the matrix products torch dispatches, by torch's own
+    formulas (`flop_registry`, as its ``FlopCounterMode`` counts them), the in-place ``addmm_``
+    of the fast path's Jacobian counted as ``addmm``. ``FlopCounterMode`` itself registers
+    global module hooks (to attribute the counts to modules), under which the fast path
+    refuses to run: it cannot tell such a hook from one that changes a layer's output."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.total = 0
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        out = func(*args, **kwargs)
+        packet = func._overloadpacket
+        if packet is torch.ops.aten.addmm_:
+            packet = torch.ops.aten.addmm
+        if packet in flop_registry:
+            self.total += flop_registry[packet](*args, **kwargs, out_val=out)
+        return out
 
 
 def report_ops(counts: Counter[str], device: torch.device) -> None:
