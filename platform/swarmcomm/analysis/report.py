@@ -80,7 +80,7 @@ def final_table(finals: dict[str, pd.DataFrame], part: str, variants: list[str],
         row = {
             "variant": perf.variant,
             "seeds": int(perf.seeds),
-            "return (mean ± std)": f"{perf['mean']:.1f} ± {perf['std']:.1f}",
+            "return (mean ± std)": f"{perf['mean']:.1f} ± {spread_text(perf['std'])}",
             "IQM [95 % CI]": f"{perf.iqm:.1f} [{perf.iqm_ci_low:.1f}, {perf.iqm_ci_high:.1f}]",
         }
         for metric, title, fmt in metrics:
@@ -129,7 +129,12 @@ def claims_table(claims: list[Claim]) -> str:
 
 def std_text(values: np.ndarray) -> str:
     """The sample standard deviation over seeds (``ddof=1``), "n/a" for a single seed."""
-    return f"{values.std(ddof=1):.1f}" if len(values) > 1 else "n/a"
+    return spread_text(values.std(ddof=1) if len(values) > 1 else float("nan"))
+
+
+def spread_text(std: float) -> str:
+    """A standard deviation to one decimal, "n/a" where there is none (one seed: nan)."""
+    return f"{std:.1f}" if np.isfinite(std) else "n/a"
 
 
 def p_text(p: float) -> str:
