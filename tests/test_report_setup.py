@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 
+from swarmcomm.analysis.report import PLATEAU_SHARE
 from swarmcomm.learn import BUDGETS, HistoryPolicy, TrainConfig
 from swarmcomm.protocols.scene_features import encode_path_length
 from swarmcomm.sim.robot import RobotSpec
@@ -76,6 +77,11 @@ def test_the_setup_table_says_what_the_code_does():
             f"{name} ({iterations:,}" in table["budget"]
             or f"{name} ({iterations}" in (table["budget"])
         )
+
+
+def test_the_plateau_threshold_the_report_states_is_the_one_its_tables_apply():
+    statistics = (ROOT / "REPRODUCTION.md").read_text().split("### Statistics", 1)[1]
+    assert f"gain is under {PLATEAU_SHARE:.0%}".replace("%", " %") in statistics
 
 
 def test_the_initial_policy_is_as_the_table_says():

@@ -183,6 +183,20 @@ def test_a_flat_curve_is_at_its_plateau_and_noise_widens_the_interval():
     assert row["share_low"] <= row["share"] <= row["share_high"]
 
 
+def test_the_plateau_interval_does_not_depend_on_the_runs_ids():
+    """An archive imported into another store gives its runs new ids: the bootstrap resamples
+    the seeds in their order, so the interval is the same."""
+    g = np.random.default_rng(0)
+    curves = {f"r{i}": list(100 + g.normal(0, 5, 40) + g.normal(0, 3)) for i in range(5)}
+    runs, histories = curves_store(curves)
+    renamed = {f"r{i}": f"z{4 - i}" for i in range(5)}  # ids in the opposite order
+    moved = runs.assign(run_id=runs.run_id.map(renamed))
+    moved_histories = histories.assign(run_id=histories.run_id.map(renamed))
+    pd.testing.assert_frame_equal(
+        plateau_gains(runs, histories), plateau_gains(moved, moved_histories)
+    )
+
+
 def test_the_curves_std_is_each_groups_series_std_to_the_bit(rng):
     """`group_std` computes all groups of one size at once; the floats must be those of
     ``Series.std(ddof=1)`` group by group (0 for a group of one), NaN or not."""

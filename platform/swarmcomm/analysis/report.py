@@ -19,6 +19,9 @@ from swarmcomm.analysis.stats import bootstrap_ci, final_performance
 from swarmcomm.tasks import get_task
 
 PLATEAU = "last-quarter gain [95 % CI]"
+PLATEAU_SHARE = 0.03
+"""A curve is at its plateau when its seed-mean gains less than this share of its final value
+over the last quarter of its iterations (`plateau_gains`; the report's Statistics says so)."""
 
 
 def task_metrics(task: str) -> list[tuple[str, str, str]]:
@@ -110,9 +113,11 @@ def plateau_text(plateau: pd.DataFrame, part: str, variant: str) -> str:
     return f"{row.share:+.1%} [{100 * row.share_low:+.1f}, {100 * row.share_high:+.1f}]"
 
 
-def claims_table(claims: list[Claim]) -> str:
+def claims_table(claims: list[Claim], plateau: pd.DataFrame | None = None) -> str:
     """One row per claim: its test, verdict (with what else the numbers say), Holm-adjusted p
-    and the statistics of its comparisons."""
+    and the statistics of its comparisons; with ``plateau`` (`plateau_gains`), whether its
+    panel's curves are all at their plateau (`plateau_status`): a verdict is the plateau's only
+    where they are."""
     rows = [
         {
             "panel": c.panel,
@@ -121,10 +126,30 @@ def claims_table(claims: list[Claim]) -> str:
             "verdict": f"**{c.verdict}**" + (f" ({c.note})" if c.note else ""),
             "p (Holm)": "" if np.isnan(c.p_holm) else p_text(c.p_holm),
             "statistic": c.evidence,
+            AT_PLATEAU: "" if plateau is None else plateau_status(plateau, c.panel),
         }
         for c in claims
     ]
-    return markdown_table(rows, ["panel", "claim", "test", "verdict", "p (Holm)", "statistic"])
+    columns = ["panel", "claim", "test", "verdict", "p (Holm)", "statistic"]
+    return markdown_table(rows, columns + ([AT_PLATEAU] if plateau is not None else []))
+
+
+AT_PLATEAU = "panel at plateau"
+
+
+def plateau_status(plateau: pd.DataFrame, part: str) -> str:
+    """ "yes" when every curve of panel ``part`` gains less than `PLATEAU_SHARE` of its final
+    value over its last quarter; else "no: " and the curves that do not (with their gain, or
+    "n/a" where it has none to show); "n/a" for a panel without curves."""
+    rows = plateau[plateau.part == part]
+    if rows.empty:
+        return "n/a"
+    rising = [
+        f"{row.variant} {'n/a' if np.isnan(row.share) else f'{row.share:+.1%}'}"
+        for row in rows.itertuples()
+        if not row.share < PLATEAU_SHARE
+    ]
+    return "yes" if not rising else "no: " + ", ".join(rising)
 
 
 def std_text(values: np.ndarray) -> str:

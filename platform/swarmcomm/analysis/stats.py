@@ -148,7 +148,9 @@ def plateau_gains(
     points = _per_run(runs, histories, metric)
     rows = []
     for (part, variant), group in points.groupby(GROUP, sort=False):
-        curves = group.pivot_table(index="step", columns="run_id", values="value").dropna()
+        # seeds in order (not the runs' ids, which an import draws anew): the same resamples
+        curves = group.pivot_table(index="step", columns=["seed", "run_id"], values="value")
+        curves = curves.dropna()
         steps = curves.index.to_numpy(dtype=float)
         window = max(2, int(round(share * len(steps))))
         x, values = steps[-window:], curves.to_numpy()[-window:]  # [k], [k, seeds]

@@ -61,7 +61,7 @@ def grid_blocks(
             finals, part, part_variants(sweep, part), part_task(sweep, part)
         )
     claims = ctx.spec.claims(lambda metric: finals.get(metric))
-    blocks["claims"] = claims_table(claims)
+    blocks["claims"] = claims_table(claims, finals["plateau"])
     if ctx.spec.claims_at_margin is not None:
         blocks["margins"] = margins_table(ctx, finals)
     blocks.update(measures_blocks(ctx, sweep, runs))
@@ -180,7 +180,7 @@ def supplement_blocks(ctx: Context, supplements: list[tuple[Sweep, pd.DataFrame]
             lines.append(final_table(finals, part, variants, part_task(sweep, part)))
         claims = supplement_claims(finals, sweep.parts, ctx.spec)
         if claims:
-            lines += ["", claims_table(claims)]
+            lines += ["", claims_table(claims, finals["plateau"])]
         blocks[f"final-{sweep.name}"] = "\n".join(lines)
         if any(part in sweep.parts for part, _ in ctx.spec.size_cells):
             ctx.log(f"  {sweep.name}: swarm sizes {ctx.options.sizes}")
@@ -232,7 +232,7 @@ def representation_blocks(
         finals["return_mean"], evaluated_frame, random_returns, sweep.parts
     )
     if claims:
-        lines += ["", claims_table(claims)]
+        lines += ["", claims_table(claims, finals["plateau"])]
     blocks[f"final-{sweep.name}"] = "\n".join(lines)
     return blocks
 
