@@ -291,7 +291,7 @@ def test_a_block_an_appendix_holds_is_rewritten_there_and_not_in_the_report(
 
 
 def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
-    reproduced, tmp_path, monkeypatch
+    reproduced, tmp_path, monkeypatch, capsys
 ):
     """Archive the report's sweeps, import them into an empty store, regenerate: same report."""
     reproduced.use(monkeypatch)
@@ -315,7 +315,8 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
     baselines = client.get_experiment_by_name("baselines").experiment_id
     imported_baselines = {r.info.run_id for r in client.search_runs([baselines])}
     assert imported_baselines  # random commands' and the scripted chain's evaluations
-    assert main([*args, "--no-train"]) == 0
+    # --no-simulate: any evaluation the archive lacked would stop it (MissingEvaluation)
+    assert main([*args, "--no-simulate"]) == 0
     # every baseline read back from the archive, none simulated again on this machine
     assert {r.info.run_id for r in client.search_runs([baselines])} == imported_baselines
     assert generated_blocks(report.read_text()) == expected
@@ -327,6 +328,12 @@ def test_a_fresh_store_imports_the_archive_and_regenerates_every_block(
         )
     after = {r.info.run_id for r in client.search_runs([cells], "tags.kind = 'cell'")}
     assert after == before  # nothing trained, every evaluation read back
+    # an archive without one of them: --no-simulate stops and says which, the report as it was
+    written = report.read_text()
+    client.delete_run(sorted(imported_baselines)[0])
+    assert main([*args, "--no-simulate"]) == 2
+    assert "lacks it" in capsys.readouterr().err
+    assert report.read_text() == written
 
 
 def test_figures_go_where_the_reports_links_point_wherever_the_store_is(

@@ -351,6 +351,37 @@ def test_an_evaluation_after_archiving_is_added_to_the_run_file_and_to_earlier_i
     assert snapshot(earlier) == settled
 
 
+def test_an_evaluation_made_again_reaches_the_file_and_every_import_with_its_later_value(
+    archived, store, tmp_path
+):
+    """Evaluated again after its file holds an evaluation (by other code, or on another CPU:
+    another value), a run's file gains the later points and keeps the earlier ones; a fresh
+    import and one that imported the earlier file both read the later value."""
+    out = tmp_path / "grown"
+    shutil.copytree(archived, out)
+    client = client_for(store)
+    import_archive(client, archived)
+    run = next(iter(cell_runs(client).values()))
+    run_id, key, name = run.info.run_id, run.data.tags["run_key"], "eval_return_mean_n3"
+    assert main(["evaluate", run_id, "--agents", "3", "--episodes", "1"]) == 0
+    archive_sweeps(client, ["smoke"], out)
+    earlier = open_store_at(mkdir(tmp_path / "earlier"))
+    import_archive(earlier, out)  # holds the first evaluation
+    (first,) = client.get_metric_history(run_id, name)
+    client.log_metric(run_id, name, first.value + 1.0, first.timestamp + 1000, first.step)
+
+    assert archive_sweeps(client, ["smoke"], out).extended == [f"{RUNS}/{key}.zip"]
+    history = read_run_file(out / RUNS / f"{key}.zip").metrics[name]
+    assert history["value"] == [first.value, first.value + 1.0]
+    assert history["timestamp"] == [first.timestamp, first.timestamp + 1000]
+    fresh = open_store_at(mkdir(tmp_path / "fresh"))
+    import_archive(fresh, out)
+    assert cell_runs(fresh)[key].data.metrics[name] == first.value + 1.0
+    assert import_archive(earlier, out).extended
+    assert cell_runs(earlier)[key].data.metrics[name] == first.value + 1.0
+    assert len(earlier.get_metric_history(cell_runs(earlier)[key].info.run_id, name)) == 2
+
+
 def bad_archive(archived: Path, tmp_path: Path, how: str) -> tuple[Path, Path]:
     """A copy of the archive with one file made bad in the way named; (folder, bad file)."""
     out = tmp_path / f"bad-{how}"

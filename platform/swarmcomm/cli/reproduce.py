@@ -45,6 +45,13 @@ def register(sub, tasks: Sequence[str], protocols: Sequence[str]) -> None:
         "--no-train", action="store_true", help="write up what the store holds; train nothing"
     )
     reproduce.add_argument(
+        "--no-simulate",
+        action="store_true",
+        help="train and evaluate nothing (implies --no-train): stop where the store lacks an "
+        "evaluation the report needs; from an archive holding them all, every CPU writes the "
+        "same report",
+    )
+    reproduce.add_argument(
         "--supplement",
         action="append",
         default=[],
@@ -101,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
         tracking_uri=args.tracking_uri,
         experiment=args.experiment,
         retries=args.retries,
-        train=not args.no_train,
+        train=not (args.no_train or args.no_simulate),
+        simulate=not args.no_simulate,
         supplements=args.supplement,
         force=args.force,
         device=args.device,

@@ -14,8 +14,16 @@ platform is one more `ReportSpec`.
 """
 
 from swarmcomm.reproduce.blocks import supplement_claims
-from swarmcomm.reproduce.pipeline import Context, Options
+from swarmcomm.reproduce.pipeline import Context, MissingEvaluation, Options
 from swarmcomm.reproduce.run import reproduce
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 
-__all__ = ["PAPER", "Context", "Options", "ReportSpec", "reproduce", "supplement_claims"]
+__all__ = [
+    "PAPER",
+    "Context",
+    "MissingEvaluation",
+    "Options",
+    "ReportSpec",
+    "reproduce",
+    "supplement_claims",
+]

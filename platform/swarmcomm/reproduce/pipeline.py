@@ -23,7 +23,13 @@ from swarmcomm.analysis.report import block_content, task_metrics
 from swarmcomm.learn import TrainConfig
 from swarmcomm.reproduce.spec import PAPER, ReportSpec
 from swarmcomm.runs import train as runs_train
-from swarmcomm.runs.baselines import RANDOM, Baseline, baseline_episodes, baseline_row
+from swarmcomm.runs.baselines import (
+    RANDOM,
+    Baseline,
+    baseline_episodes,
+    baseline_row,
+    recorded_baseline,
+)
 from swarmcomm.runs.cell_states import SWEEP_EXPERIMENT
 from swarmcomm.runs.registry import Sweep, unique_cells
 from swarmcomm.runs.sweep import run_sweep
@@ -44,11 +50,23 @@ class Options:
     experiment: str = SWEEP_EXPERIMENT
     retries: int = 2
     train: bool = True  # False: write up what the store holds, train nothing
+    simulate: bool = True  # False: evaluate nothing either (`MissingEvaluation` where one lacks)
     supplements: list[str] = field(default_factory=list)  # more sweeps, at their files' settings
     force: bool = False  # rewrite blocks even from a store with fewer finished runs
     device: str | None = None  # where cells learn (default: each file's, else auto)
     rollout_device: str | None = None
     gpus_per_cell: float = 0.0  # with the Ray backend
+
+
+class MissingEvaluation(ValueError):
+    """An evaluation the report needs that the store does not hold, with ``simulate`` off: an
+    archive that lacks it regenerates its block only by simulating, on this CPU's floats."""
+
+    def __init__(self, what: str) -> None:
+        super().__init__(
+            f"{what}: the store (and the archive it was imported from) lacks it; run without "
+            "--no-simulate to evaluate it, then `platform archive` the runs to keep it"
+        )
 
 
 @dataclass
@@ -152,6 +170,9 @@ def evaluated_rows(
             )
             rows.append(row)
         return rows
+    if not ctx.options.simulate:
+        name = ctx.client.get_run(run_id).info.run_name
+        raise MissingEvaluation(f"run {run_id} ({name}) has no evaluation on {sizes} robots")
     ctx.log(f"  evaluating run {run_id} on {sizes} robots")
     episodes = episodes or ctx.options.episodes
     uri = ctx.options.tracking_uri
@@ -172,6 +193,14 @@ def baseline_values(
     """A reference controller's per-episode values on ``config``'s arena (`baseline_episodes`),
     with the report's evaluation seed and, unless given, its episodes per evaluation."""
     baseline = Baseline(controller, n_agents, episodes or ctx.options.episodes, ctx.spec.eval_seed)
+    if not ctx.options.simulate:
+        values = recorded_baseline(ctx.client, config, baseline)
+        if values is None:
+            raise MissingEvaluation(
+                f"no evaluation of {controller} commands on {config.task} ({n_agents} robots, "
+                f"{baseline.episodes} episodes)"
+            )
+        return values
     return baseline_episodes(ctx.client, config, baseline, ctx.log)
 
 

@@ -72,22 +72,30 @@ def baseline_episodes(
 ) -> dict[str, np.ndarray]:
     """The baseline's per-episode values (`swarmcomm.learn.evaluate.episode_values`), read from
     its run in the store, or evaluated now and recorded as one."""
-    key = baseline_key(config, baseline)
-    found = search_all(
-        client,
-        [experiment_id(client, BASELINE_EXPERIMENT)],
-        f"tags.run_key = '{key}' and attributes.status = 'FINISHED'",
-    )
-    if found:
-        return _read(client, found[0].info.run_id)
+    values = recorded_baseline(client, config, baseline)
+    if values is not None:
+        return values
     log(
         f"  evaluating {baseline.controller} commands on {config.task} ({baseline.n_agents} robots)"
     )
     values = episode_values(
         controller_factory(baseline), config, baseline.n_agents, baseline.episodes, baseline.seed
     )
-    _record(client, config, baseline, key, values)
+    _record(client, config, baseline, baseline_key(config, baseline), values)
     return values
+
+
+def recorded_baseline(
+    client: MlflowClient, config: TrainConfig, baseline: Baseline
+) -> dict[str, np.ndarray] | None:
+    """The baseline's per-episode values as its run in the store holds them; None without one."""
+    key = baseline_key(config, baseline)
+    found = search_all(
+        client,
+        [experiment_id(client, BASELINE_EXPERIMENT)],
+        f"tags.run_key = '{key}' and attributes.status = 'FINISHED'",
+    )
+    return _read(client, found[0].info.run_id) if found else None
 
 
 def baseline_row(values: dict[str, np.ndarray], n_agents: int) -> dict[str, float]:

@@ -37,6 +37,9 @@ from swarmcomm.runs.patience import (
 
 DEFAULT_EXPERIMENT = "swarmcomm"
 CHECKPOINT_DIR = "checkpoints"
+EVALUATION_PREFIX = "eval_"
+"""The metrics of a finished run's evaluations (``eval_return_mean_n10``...): recorded after
+training, and recorded again (a later point of the same key) when the run is evaluated again."""
 LAST_CHECKPOINT = "last.pt"
 
 

@@ -14,6 +14,7 @@ from swarmcomm.runs.cell_states import CONTINUED_FROM_TAG
 from swarmcomm.runs.registry import run_key
 from swarmcomm.runs.tracking import (
     DEFAULT_EXPERIMENT,
+    EVALUATION_PREFIX,
     RunRecorder,
     copy_metric_history,
     load_checkpoint,
@@ -100,7 +101,9 @@ def continue_run(
     through = int(state["iteration"])
     origin = {CONTINUED_FROM_TAG: source_run_id, "resumed_from_iteration": str(through)}
     recorder = _start_run(client, config, experiment, {**(tags or {}), **origin}, on_start)
-    copy_metric_history(client, source_run_id, recorder.run_id, through, skip_prefix="eval_")
+    copy_metric_history(
+        client, source_run_id, recorder.run_id, through, skip_prefix=EVALUATION_PREFIX
+    )
 
     def restored() -> Trainer:
         trainer = Trainer(config)
@@ -302,7 +305,8 @@ def evaluate_run(
     for row in rows:
         n = int(row["agents"])
         recorder.log_metrics(
-            {f"eval_{k}_n{n}": v for k, v in row.items() if k != "agents"}, step=config.iterations
+            {f"{EVALUATION_PREFIX}{k}_n{n}": v for k, v in row.items() if k != "agents"},
+            step=config.iterations,
         )
     recorder.log_json({"episodes": episodes, "seed": seed, "rows": rows}, "evaluation.json")
     return rows

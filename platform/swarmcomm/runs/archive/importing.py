@@ -22,11 +22,12 @@ from swarmcomm.runs.archive.files import (
     read_invocation_file,
     read_run_file,
 )
-from swarmcomm.runs.archive.writing import added_text, artifact_paths
+from swarmcomm.runs.archive.writing import added_text, artifact_paths, later_points
 from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG, cell_run_name
 from swarmcomm.runs.invocations import RECORD, settle_invocation
 from swarmcomm.runs.tracking import (
     CHECKPOINT_DIR,
+    EVALUATION_PREFIX,
     experiment_id,
     search_all,
 )
@@ -127,21 +128,41 @@ def _same_training(run, record: RunRecord) -> bool:
 
 def _add_later_records(client: MlflowClient, run, record: RunRecord) -> str:
     """Log to the store's ``run`` the metrics and artifacts of ``record`` it lacks: what was
-    recorded on the run after an earlier import of its file (an evaluation, say). Returns what
-    was added, "" when nothing was."""
+    recorded on the run after an earlier import of its file (an evaluation, say, or the later
+    points of an evaluation made again). Returns what was added, "" when nothing was."""
     run_id = run.info.run_id
     metrics = {name: h for name, h in record.metrics.items() if name not in run.data.metrics}
+    again = {}
+    for name, history in record.metrics.items():
+        if name in run.data.metrics and name.startswith(EVALUATION_PREFIX):
+            ours = client.get_metric_history(run_id, name)
+            held = {
+                "step": [m.step for m in ours],
+                "timestamp": [m.timestamp for m in ours],
+                "value": [m.value for m in ours],
+            }
+            later = later_points(held, history)
+            if later["step"]:
+                again[name] = later
     present = set(artifact_paths(client, run_id))
     artifacts = {
         path: content
         for path, content in record.artifacts.items()
         if path not in present and not path.startswith(f"{CHECKPOINT_DIR}/")
     }
-    if not metrics and not artifacts:
+    if not metrics and not again and not artifacts:
         return ""
     _log_metrics(client, run_id, metrics)
+    points = [  # keys the run holds already: MLflow's own batches keep their latest values
+        Metric(name, float(value), int(timestamp), int(step))
+        for name, later in again.items()
+        for step, value, timestamp in zip(
+            later["step"], later["value"], later["timestamp"], strict=True
+        )
+    ]
+    log_metrics_by_batches(client, run_id, points)
     _log_artifacts(client, run_id, artifacts)
-    return added_text(len(metrics), len(artifacts))
+    return added_text(len(metrics) + len(again), len(artifacts))
 
 
 def _taken_as_far(runs: list, record: RunRecord) -> bool:

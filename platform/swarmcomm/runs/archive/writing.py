@@ -33,6 +33,7 @@ from swarmcomm.runs.invocations import RECORD, recorded_invocations
 from swarmcomm.runs.registry import Cell, load_sweep, sweep_name, unique_cells
 from swarmcomm.runs.tracking import (
     CHECKPOINT_DIR,
+    EVALUATION_PREFIX,
     load_checkpoint,
 )
 
@@ -177,21 +178,50 @@ def _snapshot(
 
 def _extend(client: MlflowClient, run: Run, path: Path) -> str:
     """Add to the run file at ``path`` what its run recorded after it was archived: metrics and
-    artifacts the file lacks (an evaluation on other swarm sizes, say). What the file held stays
-    as it was. Returns what was added ("12 metrics, 1 artifact"), "" when nothing was."""
+    artifacts the file lacks (an evaluation on other swarm sizes, say), and the later points of
+    its evaluations (`later_points`: an evaluation made again). What the file held stays as it
+    was. Returns what was added ("12 metrics, 1 artifact"), "" when nothing was."""
     run_id = run.info.run_id
     old = read_run_file(path)
-    metrics = [name for name in run.data.metrics if name not in old.metrics]
+    metrics = {
+        name: _history(client, run_id, name) for name in run.data.metrics if name not in old.metrics
+    }
+    for name in run.data.metrics:
+        if name in old.metrics and name.startswith(EVALUATION_PREFIX):
+            later = later_points(old.metrics[name], _history(client, run_id, name))
+            if later["step"]:
+                metrics[name] = merged_history(old.metrics[name], later)
     paths = [p for p in artifact_paths(client, run_id) if p not in old.artifacts]
     if not metrics and not paths:
         return ""
     record = replace(
         old,
-        metrics={**old.metrics, **{name: _history(client, run_id, name) for name in metrics}},
+        metrics={**old.metrics, **metrics},
         artifacts={**old.artifacts, **_download(client, run_id, paths)},
     )
     write_run_file(record, path)
     return added_text(len(metrics), len(paths))
+
+
+def later_points(held: dict[str, list], history: dict[str, list]) -> dict[str, list]:
+    """The points of ``history`` (``{"step", "value", "timestamp"}`` lists) that ``held`` lacks,
+    by step and time: what a metric recorded again after ``held`` was taken."""
+    seen = set(zip(held["step"], held["timestamp"], strict=True))
+    keep = [
+        i for i, point in enumerate(zip(history["step"], history["timestamp"], strict=True))
+        if point not in seen
+    ]  # fmt: skip
+    return {column: [history[column][i] for i in keep] for column in ("step", "value", "timestamp")}
+
+
+def merged_history(held: dict[str, list], later: dict[str, list]) -> dict[str, list]:
+    """``held`` and its ``later`` points, in step order (then time), as `_history` orders them."""
+    points = sorted(zip(*(held[c] + later[c] for c in ("step", "timestamp", "value")), strict=True))
+    return {
+        "step": [p[0] for p in points],
+        "value": [p[2] for p in points],
+        "timestamp": [p[1] for p in points],
+    }
 
 
 def added_text(metrics: int, artifacts: int) -> str:
