@@ -395,7 +395,8 @@ def check_against_the_store(client: MlflowClient, text: str) -> None:
         assert row[2] == f"{values.mean():.1f} ± {values.std(ddof=1):.1f}", row
         assert row[3].split(" [")[0] == f"{trim_mean(values, 0.25):.1f}", row
     claims = {c[1]: c for c in table_rows(text, "claims")}
-    _, _, test, verdict, p_holm, statistic = claims["1d beats 2d"]
+    _, _, test, verdict, p_holm, statistic, at_plateau = claims["1d beats 2d"]
+    assert at_plateau == "yes" or re.fullmatch(r"no: .*(sensor|1d|2d|2dsp) .*", at_plateau)
     one, two = finals["1d"], finals["2d"]
     welch = ttest_ind(one, two, equal_var=False, alternative="greater")
     low, high = ttest_ind(one, two, equal_var=False).confidence_interval(0.95)
