@@ -22,7 +22,12 @@ from swarmcomm.runs.archive.files import (
     read_invocation_file,
     read_run_file,
 )
-from swarmcomm.runs.archive.writing import added_text, artifact_paths, later_points
+from swarmcomm.runs.archive.writing import (
+    added_text,
+    artifact_paths,
+    later_points,
+    metric_history,
+)
 from swarmcomm.runs.cell_states import IMPORTED_FROM_TAG, REASON_TAG, cell_run_name
 from swarmcomm.runs.invocations import RECORD, settle_invocation
 from swarmcomm.runs.tracking import (
@@ -135,13 +140,7 @@ def _add_later_records(client: MlflowClient, run, record: RunRecord) -> str:
     again = {}
     for name, history in record.metrics.items():
         if name in run.data.metrics and name.startswith(EVALUATION_PREFIX):
-            ours = client.get_metric_history(run_id, name)
-            held = {
-                "step": [m.step for m in ours],
-                "timestamp": [m.timestamp for m in ours],
-                "value": [m.value for m in ours],
-            }
-            later = later_points(held, history)
+            later = later_points(metric_history(client, run_id, name), history)
             if later["step"]:
                 again[name] = later
     present = set(artifact_paths(client, run_id))
@@ -153,14 +152,8 @@ def _add_later_records(client: MlflowClient, run, record: RunRecord) -> str:
     if not metrics and not again and not artifacts:
         return ""
     _log_metrics(client, run_id, metrics)
-    points = [  # keys the run holds already: MLflow's own batches keep their latest values
-        Metric(name, float(value), int(timestamp), int(step))
-        for name, later in again.items()
-        for step, value, timestamp in zip(
-            later["step"], later["value"], later["timestamp"], strict=True
-        )
-    ]
-    log_metrics_by_batches(client, run_id, points)
+    # keys the run holds already: MLflow's own batches keep their latest values
+    log_metrics_by_batches(client, run_id, metric_points(again))
     _log_artifacts(client, run_id, artifacts)
     return added_text(len(metrics) + len(again), len(artifacts))
 
@@ -279,18 +272,23 @@ def _log_metrics(client: MlflowClient, run_id: str, metrics: dict[str, dict[str,
     """Archived metric histories of keys the run holds no points of: in one insert on a local
     sqlite store, else by MLflow's batches (which a remote store's client retries through an
     outage)."""
-    points = [
+    points = metric_points(metrics)
+    store = client._tracking_client.store  # the store MLflow opened for this client
+    if isinstance(store, SqlAlchemyStore) and store.db_type == "sqlite":
+        insert_new_metrics(store, run_id, points)
+    else:
+        log_metrics_by_batches(client, run_id, points)
+
+
+def metric_points(metrics: dict[str, dict[str, list]]) -> list[Metric]:
+    """Archived metric histories (``{name: {"step", "value", "timestamp"}}``) as MLflow points."""
+    return [
         Metric(name, float(value), int(timestamp), int(step))
         for name, history in metrics.items()
         for step, value, timestamp in zip(
             history["step"], history["value"], history["timestamp"], strict=True
         )
     ]
-    store = client._tracking_client.store  # the store MLflow opened for this client
-    if isinstance(store, SqlAlchemyStore) and store.db_type == "sqlite":
-        insert_new_metrics(store, run_id, points)
-    else:
-        log_metrics_by_batches(client, run_id, points)
 
 
 def log_metrics_by_batches(client: MlflowClient, run_id: str, points: list[Metric]) -> None:

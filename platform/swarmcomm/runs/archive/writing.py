@@ -184,11 +184,13 @@ def _extend(client: MlflowClient, run: Run, path: Path) -> str:
     run_id = run.info.run_id
     old = read_run_file(path)
     metrics = {
-        name: _history(client, run_id, name) for name in run.data.metrics if name not in old.metrics
+        name: metric_history(client, run_id, name)
+        for name in run.data.metrics
+        if name not in old.metrics
     }
     for name in run.data.metrics:
         if name in old.metrics and name.startswith(EVALUATION_PREFIX):
-            later = later_points(old.metrics[name], _history(client, run_id, name))
+            later = later_points(old.metrics[name], metric_history(client, run_id, name))
             if later["step"]:
                 metrics[name] = merged_history(old.metrics[name], later)
     paths = [p for p in artifact_paths(client, run_id) if p not in old.artifacts]
@@ -245,7 +247,7 @@ def read_run(client: MlflowClient, run_id: str, training_state: bool = False) ->
     ``training_state``: its whole last checkpoint, to continue training from)."""
     run = client.get_run(run_id)
     tags = {k: v for k, v in run.data.tags.items() if k not in STORE_TAGS}
-    metrics = {name: _history(client, run_id, name) for name in sorted(run.data.metrics)}
+    metrics = {name: metric_history(client, run_id, name) for name in sorted(run.data.metrics)}
     artifacts = _download(client, run_id, artifact_paths(client, run_id))
     if tags.get("kind") != BASELINE_KIND:  # a baseline's controller is no policy
         state = load_checkpoint(client, run_id)  # ValueError when it has none
@@ -280,7 +282,7 @@ def _invocation_of(client: MlflowClient, parent: str | None) -> str | None:
         return None
 
 
-def _history(client: MlflowClient, run_id: str, name: str) -> dict[str, list]:
+def metric_history(client: MlflowClient, run_id: str, name: str) -> dict[str, list]:
     """A metric's whole history as the archive holds it, in step order."""
     history = sorted(client.get_metric_history(run_id, name), key=lambda m: (m.step, m.timestamp))
     return {
