@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from swarmcomm.runs.tracking import experiment_id, open_store
+from swarmcomm.runs.schema_template import template_path
+from swarmcomm.runs.tracking import experiment_id, open_store, sqlite_uri
 
 OPEN = (
     "import sys; from swarmcomm.runs.tracking import open_store; "
@@ -19,15 +20,18 @@ OPEN = (
 
 
 def test_many_processes_create_one_store_at_once(tmp_path):
-    """Four processes opening a new store together (a sweep in two terminals, its workers):
-    one creates the schema, the others wait for it and find it made."""
+    """Four processes opening a new store together (a sweep in two terminals, its workers), on
+    a machine without the empty schema's template yet: one creates the template and the store,
+    the others wait for it and find it made."""
     uri = f"sqlite:///{tmp_path / 'results' / 'mlflow.db'}"
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
     starts = [
         subprocess.Popen(
             [sys.executable, "-c", OPEN, uri],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
+            env=env,
         )
         for _ in range(4)
     ]
@@ -36,6 +40,56 @@ def test_many_processes_create_one_store_at_once(tmp_path):
         assert process.returncode == 0 and out.strip() == "opened", err[-2000:]
         assert "Traceback" not in err
     assert open_store(uri).search_experiments()  # whole, and usable
+    assert (tmp_path / "cache" / "swarmcomm").is_dir()
+
+
+def columns(db: Path) -> dict[str, list[tuple]]:
+    """Every table of the sqlite file ``db`` with its columns (name, type, not null, default,
+    key), and the schema version MLflow records."""
+    with sqlite3.connect(db) as connection:
+        tables = [row[0] for row in connection.execute("SELECT name FROM sqlite_master")]
+        found = {
+            table: [tuple(row[1:]) for row in connection.execute(f"PRAGMA table_info('{table}')")]
+            for table in tables
+        }
+        found["version"] = connection.execute("SELECT * FROM alembic_version").fetchall()
+    return found
+
+
+def test_a_new_store_is_a_copy_of_the_empty_schema_as_mlflow_would_have_made_it(
+    tmp_path, monkeypatch
+):
+    """MLflow migrates a fresh file for about 5 s; a new store copies the schema it made once
+    (`schema_template`) and is the store MLflow would have made: same tables, columns and
+    schema version, its default experiment of its own, a file as the user's umask makes it."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    first = tmp_path / "first" / "mlflow.db"
+    open_store(sqlite_uri(first))
+    template = template_path()
+    assert template.is_relative_to(tmp_path / "cache")
+    with sqlite3.connect(template) as connection:  # a mark: which stores are copies of it
+        assert connection.execute("SELECT COUNT(*) FROM experiments").fetchone() == (0,)
+        connection.execute("CREATE TABLE copied_from_the_template (x INTEGER)")
+    second = tmp_path / "second" / "mlflow.db"
+    client = open_store(sqlite_uri(second))
+    assert "copied_from_the_template" in columns(second)
+    run = client.create_run(experiment_id(client, "kept"), run_name="first run")
+    client.log_metric(run.info.run_id, "return_mean", 1.5, step=0)
+    assert client.get_metric_history(run.info.run_id, "return_mean")[0].value == 1.5
+    (default,) = [e for e in client.search_experiments() if e.experiment_id == "0"]
+    assert default.name == "Default"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert second.stat().st_mode & 0o777 == 0o666 & ~umask
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "a-file"))  # no cache can be made there
+    (tmp_path / "a-file").write_text("")
+    migrated = tmp_path / "migrated" / "mlflow.db"
+    open_store(sqlite_uri(migrated))  # MLflow migrates it, as without a template
+    assert columns(migrated) == columns(first)
+    assert columns(first) == {
+        k: v for k, v in columns(second).items() if k != "copied_from_the_template"
+    }
 
 
 @pytest.mark.parametrize("with_a_run", [False, True], ids=["empty", "holding-a-run"])

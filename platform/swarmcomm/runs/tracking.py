@@ -34,6 +34,7 @@ from swarmcomm.runs.patience import (
     is_remote,
     shorten_mlflow_retries,
 )
+from swarmcomm.runs.schema_template import give_schema
 
 DEFAULT_EXPERIMENT = "swarmcomm"
 CHECKPOINT_DIR = "checkpoints"
@@ -72,6 +73,7 @@ def open_store(tracking_uri: str | None = None) -> MlflowClient:
     if path is not None:
         check_writable(path)
         with store_lock(path):
+            give_schema(path)  # a new store: a copy of the empty schema, not 5 s of migrations
             client = _open_sqlite(uri, path)
             rebase_artifacts(path)
             return client
