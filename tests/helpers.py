@@ -1,7 +1,9 @@
 """Shared test helpers."""
 
 import contextlib
+import fcntl
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -139,17 +141,37 @@ def client_for(store: Path) -> MlflowClient:
 
 
 def store_with(tmp_path_factory, name: str, **flags):
-    """A fresh results store filled by a real smoke sweep (2 workers) run with ``flags``."""
+    """A fresh results store filled by a real smoke sweep (2 workers) run with ``flags``.
+
+    Under pytest-xdist the sweep is trained once for all test processes, into their common
+    folder (the first to ask trains it, under a lock), and each gets a copy of it, opened once
+    so that its artifact locations point into the copy (a store that moves keeps its artifacts).
+    """
     root = tmp_path_factory.mktemp(name)
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        _train_smoke_sweep(root / "results", flags)
+        return root
+    shared = tmp_path_factory.getbasetemp().parent / f"shared-{name}"  # this run's, every worker's
+    shared.mkdir(exist_ok=True)
+    with (shared / "lock").open("a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not (shared / "trained").exists():
+            _train_smoke_sweep(shared / "results", flags)
+            (shared / "trained").touch()
+    shutil.copytree(shared / "results", root / "results")
+    open_store(f"sqlite:///{root / 'results' / 'mlflow.db'}")
+    return root
+
+
+def _train_smoke_sweep(results: Path, flags: dict) -> None:
     mp = pytest.MonkeyPatch()
-    mp.setenv("SWARMCOMM_RESULTS", str(root / "results"))
+    mp.setenv("SWARMCOMM_RESULTS", str(results))
     executor = LocalExecutor(2)
     try:
         run_sweep(load_sweep("smoke", **flags), executor)
     finally:
         executor.shutdown()
-    mp.undo()
-    return root
+        mp.undo()
 
 
 @contextlib.contextmanager

@@ -82,6 +82,11 @@ def test_a_new_store_is_a_copy_of_the_empty_schema_as_mlflow_would_have_made_it(
     os.umask(umask)
     assert second.stat().st_mode & 0o777 == 0o666 & ~umask
 
+    template.write_bytes(b"a damaged template")  # made again, not copied
+    third = tmp_path / "third" / "mlflow.db"
+    open_store(sqlite_uri(third)).search_experiments()
+    assert columns(template)["version"] == columns(first)["version"]
+
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "a-file"))  # no cache can be made there
     (tmp_path / "a-file").write_text("")
     migrated = tmp_path / "migrated" / "mlflow.db"

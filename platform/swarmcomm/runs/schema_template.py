@@ -14,6 +14,7 @@ new file to MLflow, which migrates it as before: slower, never different.
 import contextlib
 import os
 import shutil
+import sqlite3
 import uuid
 from pathlib import Path
 
@@ -42,7 +43,7 @@ def give_schema(db: Path) -> bool:
         return False
     template = template_path()
     try:
-        if not template.exists():
+        if not _holds_a_schema(template):  # none yet, or a damaged one
             _make_template(template)
         with _temporary_beside(db) as copy:
             shutil.copyfile(template, copy)
@@ -51,6 +52,19 @@ def give_schema(db: Path) -> bool:
     except Exception:  # noqa: BLE001 - sqlalchemy's, alembic's or the file system's: MLflow migrates
         return False
     return True
+
+
+def _holds_a_schema(path: Path) -> bool:
+    """Whether the sqlite file ``path`` exists and records the version of its schema."""
+    if not path.exists():
+        return False
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True)) as connection:
+            return (
+                connection.execute("SELECT version_num FROM alembic_version").fetchone() is not None
+            )
+    except sqlite3.Error:
+        return False
 
 
 def _make_template(template: Path) -> None:
