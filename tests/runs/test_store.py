@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmcomm.runs.schema_template import template_path
+from swarmcomm.runs.schema_template import give_schema, template_path
 from swarmcomm.runs.tracking import experiment_id, open_store, sqlite_uri
 
 OPEN = (
@@ -92,6 +92,12 @@ def test_a_new_store_is_a_copy_of_the_empty_schema_as_mlflow_would_have_made_it(
     migrated = tmp_path / "migrated" / "mlflow.db"
     open_store(sqlite_uri(migrated))  # MLflow migrates it, as without a template
     assert columns(migrated) == columns(first)
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", "relative")  # no home: nothing made under the working directory
+    monkeypatch.chdir(tmp_path)
+    assert template_path() is None
+    assert not give_schema(tmp_path / "homeless" / "mlflow.db")
+    assert not (tmp_path / "relative").exists()
     assert columns(first) == {
         k: v for k, v in columns(second).items() if k != "copied_from_the_template"
     }

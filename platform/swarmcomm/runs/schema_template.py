@@ -21,14 +21,18 @@ from pathlib import Path
 import mlflow
 
 
-def cache_dir() -> Path:
-    """This user's cache folder for swarmcomm (``$XDG_CACHE_HOME/swarmcomm``)."""
-    return Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser() / "swarmcomm"
+def cache_dir() -> Path | None:
+    """This user's cache folder for swarmcomm (``$XDG_CACHE_HOME/swarmcomm``); None for a user
+    without a home (a container's ``--user`` unknown to it), never a folder under the cwd."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or "~/.cache").expanduser()
+    return cache / "swarmcomm" if cache.is_absolute() else None
 
 
-def template_path() -> Path:
-    """The empty schema of this MLflow version: one file per version, as schemas change."""
-    return cache_dir() / f"mlflow-{mlflow.__version__}-empty.db"
+def template_path() -> Path | None:
+    """The empty schema of this MLflow version (one file per version, as schemas change); None
+    where there is no cache folder."""
+    cache = cache_dir()
+    return cache / f"mlflow-{mlflow.__version__}-empty.db" if cache else None
 
 
 def give_schema(db: Path) -> bool:
@@ -42,6 +46,8 @@ def give_schema(db: Path) -> bool:
     if db.exists() and db.stat().st_size > 0:
         return False
     template = template_path()
+    if template is None:
+        return False
     try:
         if not _holds_a_schema(template):  # none yet, or a damaged one
             _make_template(template)
