@@ -2,11 +2,20 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
+# One thread per process: the suite runs two processes on two cores, and each starts more
+# (sweep workers, servers). Torch's default of a thread per core oversubscribes them, and an
+# operation split over threads then waits on a descheduled one (an index_add of a mean
+# embedding took 76 ms instead of 0.2 ms). Set before torch loads; inherited by subprocesses.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-from helpers import store_with
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import torch  # noqa: E402
 
+from helpers import store_with  # noqa: E402
+
+torch.set_num_threads(1)
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 CHECKOUT_STORE = Path(__file__).resolve().parent.parent / "results" / "mlflow.db"
